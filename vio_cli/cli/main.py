@@ -1,0 +1,60 @@
+"""Entry point of the `vio` command: a click group whose subcommands live in cli/commands/.
+
+Each module in vio_cli/cli/commands/ defines a click command named `command`; the
+group registers every one it finds, so a stage adds its command without editing this
+file. Bad input (InputError) is printed as one line on stderr with exit code 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import sys
+
+import click
+
+from vio_cli import __version__
+from vio_cli.io.errors import InputError
+
+# the order of the pipeline, for `vio --help`; commands not listed come after
+PIPELINE_ORDER = ["simulate", "track", "preintegrate", "optimize", "evaluate", "run", "report"]
+
+
+class VioGroup(click.Group):
+    def list_commands(self, ctx):
+        names = list(self.commands)
+        return sorted(names, key=lambda n: (PIPELINE_ORDER.index(n) if n in PIPELINE_ORDER else 99, n))
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except InputError as exc:
+            cmd = ctx.invoked_subcommand or ""
+            click.echo(f"vio {cmd}: error: {exc}".replace("  ", " "), err=True)
+            sys.exit(2)
+
+
+@click.group(cls=VioGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="vio")
+def cli():
+    """Visual-inertial odometry on recorded datasets (EuRoC ASL folders in, TUM trajectories out).
+
+    Each stage reads and writes files, so shells, Makefiles and CI can chain them.
+    """
+
+
+def _register_commands(group: click.Group) -> None:
+    from vio_cli.cli import commands
+
+    for info in pkgutil.iter_modules(commands.__path__):
+        module = importlib.import_module(f"vio_cli.cli.commands.{info.name}")
+        cmd = getattr(module, "command", None)
+        if isinstance(cmd, click.Command):
+            group.add_command(cmd)
+
+
+_register_commands(cli)
+
+
+def main() -> None:
+    cli(prog_name="vio")

@@ -1,0 +1,168 @@
+"""YAML configs mapped onto (nested) dataclasses, validated on load.
+
+Defaults live in the dataclasses; the files in configs/ spell every key out for users
+(a test checks they agree). Errors name the file and the dotted key:
+``configs/imu.yaml: key 'noise.gyro_noise_density' must be a positive number``.
+Command-line overrides use the same dotted keys: ``--set noise.gyro_noise_density=2e-4``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from vio_cli.io.errors import InputError
+
+T = TypeVar("T")
+
+
+class ConfigError(InputError):
+    pass
+
+
+def _coerce(value: Any, tp: Any, key: str, source: str):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(source, f"key '{key}' must be a mapping")
+        return _build(tp, value, source, prefix=key + ".")
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(value, inner[0], key, source)
+    if origin is typing.Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(source, f"key '{key}' must be one of {', '.join(map(str, allowed))}; got {value!r}")
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(source, f"key '{key}' must be a list")
+        args = typing.get_args(tp)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(source, f"key '{key}' must have {len(args)} entries, got {len(value)}")
+            return tuple(_coerce(v, a, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(value, args)))
+        elem = args[0] if args else Any
+        seq = [_coerce(v, elem, f"{key}[{i}]", source) for i, v in enumerate(value)]
+        return tuple(seq) if origin is tuple else seq
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(source, f"key '{key}' must be true or false; got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(source, f"key '{key}' must be an integer; got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, str):  # YAML 1.1 reads 2e-4 (no dot) as a string
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(source, f"key '{key}' must be a number; got {value!r}")
+        value = float(value)
+        if value != value:  # NaN
+            raise ConfigError(source, f"key '{key}' must not be NaN")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(source, f"key '{key}' must be a string; got {value!r}")
+        return value
+    return value
+
+
+def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(source, f"unknown key '{prefix}{unknown[0]}' (known: {', '.join(sorted(fields))})")
+    kwargs = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _coerce(data[name], hints[name], prefix + name, source)
+    try:
+        obj = cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(source, f"{prefix or 'config'}: {exc}") from None
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        try:
+            validate()
+        except ValueError as exc:
+            # validate() raises ValueError(key, problem), the key relative to cls
+            key, problem = (exc.args + ("invalid",))[:2] if len(exc.args) >= 2 else ("", str(exc))
+            raise ConfigError(source, f"key '{prefix}{key}' {problem}") from None
+    return obj
+
+
+def to_dict(obj) -> dict:
+    return dataclasses.asdict(obj)
+
+
+def _set_dotted(d: dict, dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+        if not isinstance(d, dict):
+            raise ConfigError("--set", f"key '{dotted}': '{p}' is not a section")
+    d[parts[-1]] = value
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    if "=" not in item:
+        raise ConfigError("--set", f"expected KEY=VALUE, got {item!r}")
+    key, raw = item.split("=", 1)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return key.strip(), value
+
+
+def merge_dicts(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_dicts(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def load_config(cls: type[T], path: str | Path | None = None, overrides: typing.Iterable[str] = ()) -> T:
+    """Defaults of `cls`, updated by the YAML at `path`, then by ``KEY=VALUE`` overrides."""
+    data = to_dict(cls())
+    source = "defaults"
+    if path is not None:
+        path = Path(path)
+        source = str(path)
+        if not path.is_file():
+            raise ConfigError(path, "config file not found")
+        try:
+            doc = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            raise ConfigError(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
+                              line=None if mark is None else mark.line + 1) from None
+        if not isinstance(doc, dict):
+            raise ConfigError(path, "a config must be a YAML mapping")
+        # validate the file's own keys first so the error names the file
+        _build(cls, merge_dicts(data, doc), source)
+        data = merge_dicts(data, doc)
+    extra: dict = {}
+    for item in overrides:
+        k, v = parse_override(item)
+        _set_dotted(extra, k, v)
+    if extra:
+        source = "--set"
+    return _build(cls, merge_dicts(data, extra), source)

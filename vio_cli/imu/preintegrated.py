@@ -1,0 +1,93 @@
+"""The preintegrated measurements of K keyframe intervals, and their .npz file format.
+
+The file is the contract between `vio preintegrate`, `vio optimize` and users' own
+scripts ("vio-preintegrated/1"):
+
+    format            "vio-preintegrated/1"
+    t_i_ns, t_j_ns    (K,) int64 keyframe times       dt            (K,) float64 seconds
+    dR (K,3,3)   dv (K,3)   dp (K,3)                 the preintegrated measurements of eq. 35-37
+    cov (K,9,9)       covariance of [dphi, dv, dp], in that order (eq. 63)
+    bias_gyro, bias_acc (K,3)                        the bias estimate the integration used
+    dR_dbg, dv_dbg, dv_dba, dp_dbg, dp_dba (K,3,3)   the bias Jacobians (after eq. 69)
+    gravity (3,)      world gravity vector used
+    num_samples (K,)  int64, IMU samples (including interpolated end points) per interval
+    noise             (4,) gyro/acc noise density, gyro/acc random walk used for cov
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from vio_cli.io.atomic import atomic_savez
+from vio_cli.io.errors import InputError
+
+FORMAT = "vio-preintegrated/1"
+
+
+@dataclass(frozen=True)
+class Preintegrated:
+    t_i_ns: np.ndarray
+    t_j_ns: np.ndarray
+    dt: np.ndarray
+    dR: np.ndarray
+    dv: np.ndarray
+    dp: np.ndarray
+    cov: np.ndarray
+    bias_gyro: np.ndarray
+    bias_acc: np.ndarray
+    dR_dbg: np.ndarray
+    dv_dbg: np.ndarray
+    dv_dba: np.ndarray
+    dp_dbg: np.ndarray
+    dp_dba: np.ndarray
+    gravity: np.ndarray
+    num_samples: np.ndarray
+    noise: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.dt)
+
+    def interval(self, k: int) -> "Preintegrated":
+        """The k-th interval as a Preintegrated of length 1 (gravity and noise shared)."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        for name, value in kw.items():
+            if name not in ("gravity", "noise"):
+                kw[name] = value[k:k + 1]
+        return Preintegrated(**kw)
+
+
+_SHAPES = {"t_i_ns": (), "t_j_ns": (), "dt": (), "dR": (3, 3), "dv": (3,), "dp": (3,), "cov": (9, 9),
+           "bias_gyro": (3,), "bias_acc": (3,), "dR_dbg": (3, 3), "dv_dbg": (3, 3), "dv_dba": (3, 3),
+           "dp_dbg": (3, 3), "dp_dba": (3, 3), "num_samples": ()}
+
+
+def save_preintegrated(path: str | Path, pre: Preintegrated) -> None:
+    arrays = {f.name: np.asarray(getattr(pre, f.name)) for f in fields(pre)}
+    atomic_savez(path, format=np.array(FORMAT), **arrays)
+
+
+def load_preintegrated(path: str | Path) -> Preintegrated:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise InputError(path, f"not a readable .npz file: {exc}") from None
+    fmt = str(data.get("format", ""))
+    if fmt != FORMAT:
+        raise InputError(path, f"format is {fmt!r}, expected {FORMAT!r}")
+    missing = [f.name for f in fields(Preintegrated) if f.name not in data]
+    if missing:
+        raise InputError(path, f"missing array '{missing[0]}'")
+    K = len(data["dt"])
+    for name, shape in _SHAPES.items():
+        if data[name].shape != (K,) + shape:
+            raise InputError(path, f"array '{name}' has shape {data[name].shape}, expected {(K,) + shape}")
+        if not np.all(np.isfinite(data[name])):
+            raise InputError(path, f"array '{name}' has NaN or infinite values")
+    return Preintegrated(**{f.name: data[f.name] for f in fields(Preintegrated)})

@@ -1,0 +1,97 @@
+"""Strict reader for the numeric CSV files of EuRoC folders, TUM files and tracks.
+
+Fast path: numpy's C parser. When it refuses a file, a line-by-line pass finds the
+first bad line so the error names it. Either way NaN/inf values and non-increasing
+timestamps are reported with their line number.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from vio_cli.io.errors import InputError
+
+
+def _data_lines(text: str, comment: str) -> tuple[list[str], list[int]]:
+    """Non-empty, non-comment lines and their 1-based line numbers."""
+    lines, numbers = [], []
+    for n, raw in enumerate(text.splitlines(), start=1):
+        s = raw.strip()
+        if not s or s.startswith(comment):
+            continue
+        lines.append(s)
+        numbers.append(n)
+    return lines, numbers
+
+
+def _diagnose(path: Path, lines: list[str], numbers: list[int], ncols: int, delimiter: str | None,
+              int_first: bool) -> None:
+    """Raise InputError for the first malformed line (called when the fast parse failed)."""
+    for s, n in zip(lines, numbers):
+        fields = s.split(delimiter) if delimiter else s.split()
+        if len(fields) != ncols:
+            raise InputError(path, f"expected {ncols} columns, found {len(fields)}", line=n)
+        for k, f in enumerate(fields):
+            try:
+                int(f) if (k == 0 and int_first) else float(f)
+            except ValueError:
+                kind = "an integer timestamp" if (k == 0 and int_first) else "a number"
+                raise InputError(path, f"column {k + 1} is not {kind}: {f.strip()!r}", line=n) from None
+    raise InputError(path, "could not be parsed as numeric CSV")
+
+
+def read_numeric_table(path: str | Path, ncols: int, *, delimiter: str | None = ",", comment: str = "#",
+                       int_first: bool = True, increasing_first: bool = True,
+                       allow_empty: bool = False, header_prefix: str | None = None):
+    """Read a numeric table with `ncols` columns.
+
+    Returns (first_column, rest, line_numbers): first column as int64 when
+    `int_first` (nanosecond timestamps lose digits as float64) else float64, the other
+    columns as an (N, ncols-1) float64 array, and the source line of every row.
+    `header_prefix`: a first line starting with it (e.g. "timestamp_ns") is a header.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"cannot read: {exc}") from None
+    if header_prefix is not None:
+        first = text.split("\n", 1)[0].strip()
+        if first.startswith(header_prefix):
+            text = "\n" + (text.split("\n", 1)[1] if "\n" in text else "")
+        else:
+            raise InputError(path, f"missing header line starting with {header_prefix!r}", line=1)
+    lines, numbers = _data_lines(text, comment)
+    if not lines:
+        if allow_empty:
+            return (np.zeros(0, np.int64 if int_first else float), np.zeros((0, ncols - 1)), np.zeros(0, int))
+        raise InputError(path, "no data rows")
+    body = "\n".join(lines)
+    try:
+        table = np.loadtxt(io.StringIO(body), delimiter=delimiter, dtype=float, ndmin=2)
+        if table.shape[1] != ncols:
+            raise ValueError
+        if int_first:
+            first_col = np.loadtxt(io.StringIO(body), delimiter=delimiter, dtype=np.int64, usecols=0, ndmin=1)
+        else:
+            first_col = table[:, 0]
+    except ValueError:
+        _diagnose(path, lines, numbers, ncols, delimiter, int_first)
+        raise  # unreachable: _diagnose always raises
+    rest = table[:, 1:]
+    numbers = np.asarray(numbers)
+    bad = ~np.isfinite(table).all(axis=1)
+    if bad.any():
+        raise InputError(path, "NaN or infinite value", line=int(numbers[np.argmax(bad)]))
+    if increasing_first and len(first_col) > 1:
+        back = np.diff(first_col) <= 0
+        if back.any():
+            k = int(np.argmax(back)) + 1
+            raise InputError(path, f"timestamp {first_col[k]} is not after the previous one ({first_col[k - 1]})",
+                             line=int(numbers[k]))
+    return first_col, rest, numbers
