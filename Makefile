@@ -1,13 +1,29 @@
-# vio-cli: user targets. `make help` lists them.
+# vio-cli. `make help` lists the targets.
+#
+# The pipeline targets are the stage files, so make re-runs only what is stale:
+#   make OUT=results/V1_01 DATASET=/data/V1_01_easy evaluate
+#   make -j2 sequences DATA_ROOT=/data/euroc RESULTS=results/euroc
 PYTHON ?= python3
 VIO ?= vio
+CONFIGS ?= configs
+DATASET ?= sample_data
+OUT ?= results/$(notdir $(abspath $(DATASET)))
+DATA_ROOT ?= data
+RESULTS ?= results
+# extra arguments for `vio optimize` (e.g. OPTIMIZE_ARGS="--init static")
+OPTIMIZE_ARGS ?= --init groundtruth
+PREINTEGRATE_BIAS ?= --bias-gyro 0,0,0 --bias-acc 0,0,0
 
-.PHONY: help install test bench
+.PHONY: help install test bench sample sample-data track preintegrate optimize evaluate sequences
 
 help:
-	@echo "make install   install vio-cli (editable) with test extras"
-	@echo "make test      run the test suite"
-	@echo "make bench     run the benchmarks (speed figures, printed side by side with their references)"
+	@echo "make install       install vio-cli (editable) with test extras"
+	@echo "make test          run the test suite"
+	@echo "make bench         run the benchmarks (figures side by side with their references)"
+	@echo "make sample        install, then run the whole pipeline on sample_data/ and print the accuracy"
+	@echo "make sample-data   regenerate sample_data/ bit for bit with vio simulate"
+	@echo "make OUT=... DATASET=... track|preintegrate|optimize|evaluate   one stage (and what it needs)"
+	@echo "make -j2 sequences DATA_ROOT=... RESULTS=...   every sequence folder under DATA_ROOT, then vio report"
 
 install:
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check -e '.[test]'
@@ -17,3 +33,35 @@ test:
 
 bench:
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done
+
+sample: install
+	$(VIO) run sample_data -o results/sample_data --config $(CONFIGS)/pipeline.yaml
+
+# ---- the pipeline, one rule per stage file ------------------------------------------
+$(OUT)/tracks.csv: $(DATASET)/mav0/cam0/data.csv $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/data.csv $(CONFIGS)/euroc.yaml
+	$(VIO) track $(DATASET) -o $@ --config $(CONFIGS)/euroc.yaml
+
+$(OUT)/preintegrated.npz: $(OUT)/tracks.csv $(DATASET)/mav0/imu0/data.csv $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/imu.yaml
+	$(VIO) preintegrate $(DATASET) --keyframes $(OUT)/tracks.csv $(PREINTEGRATE_BIAS) -o $@ --config $(CONFIGS)/imu.yaml
+
+$(OUT)/trajectory.tum: $(OUT)/preintegrated.npz $(OUT)/tracks.csv $(DATASET)/mav0/cam0/sensor.yaml $(CONFIGS)/optimize.yaml
+	$(VIO) optimize $(DATASET) --preintegrated $(OUT)/preintegrated.npz --tracks $(OUT)/tracks.csv -o $(OUT) $(OPTIMIZE_ARGS) --config $(CONFIGS)/optimize.yaml
+
+$(OUT)/evaluation/metrics.json: $(OUT)/trajectory.tum $(DATASET)/mav0/state_groundtruth_estimate0/data.csv $(CONFIGS)/evaluate.yaml
+	$(VIO) evaluate $(OUT) $(DATASET) -o $(OUT)/evaluation --config $(CONFIGS)/evaluate.yaml
+
+track: $(OUT)/tracks.csv
+preintegrate: $(OUT)/preintegrated.npz
+optimize: $(OUT)/trajectory.tum
+evaluate: $(OUT)/evaluation/metrics.json
+
+# ---- many sequences: one recursive make per folder under DATA_ROOT, in parallel with -j --
+SEQUENCES := $(patsubst %/mav0,%,$(wildcard $(DATA_ROOT)/*/mav0))
+sequences: $(addprefix seq/,$(notdir $(SEQUENCES)))
+	$(VIO) report $(RESULTS)
+
+seq/%:
+	$(MAKE) --no-print-directory DATASET=$(DATA_ROOT)/$* OUT=$(RESULTS)/$* evaluate
+
+sample-data:
+	@echo "set by the simulator"

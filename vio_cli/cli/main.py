@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import signal
 import sys
 
 import click
@@ -56,5 +57,21 @@ def _register_commands(group: click.Group) -> None:
 _register_commands(cli)
 
 
+def _interrupt_on_sigterm(signum, frame):
+    # SIGTERM (a CI timeout, `kill`, make -j being stopped) unwinds like Ctrl-C, so every
+    # atomic_output() context removes its temporary file and no half-written output remains.
+    raise KeyboardInterrupt
+
+
 def main() -> None:
-    cli(prog_name="vio")
+    signal.signal(signal.SIGTERM, _interrupt_on_sigterm)
+    try:
+        cli.main(prog_name="vio", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:  # usage errors: click's message, exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except (KeyboardInterrupt, click.exceptions.Abort):
+        click.echo("vio: interrupted; no partial outputs were left behind", err=True)
+        sys.exit(130)

@@ -1,0 +1,126 @@
+"""`vio run`'s staleness logic, with a stand-in for the stage commands that records calls.
+
+The end-to-end runs of the real stages on sample_data/ are in test_pipeline_smoke.py.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from vio_cli.io.errors import InputError
+from vio_cli.pipeline.config import PipelineConfig
+from vio_cli.pipeline.runner import plan_stages, run_pipeline
+
+
+def _fake_dataset(root: Path, with_gt: bool = True, with_tracks: bool = False) -> Path:
+    for sub in ("imu0", "cam0"):
+        (root / "mav0" / sub).mkdir(parents=True)
+        (root / "mav0" / sub / "data.csv").write_text("#\n")
+        (root / "mav0" / sub / "sensor.yaml").write_text("x: 1\n")
+    if with_gt:
+        (root / "mav0" / "state_groundtruth_estimate0").mkdir()
+        (root / "mav0" / "state_groundtruth_estimate0" / "data.csv").write_text("#\n")
+    if with_tracks:
+        (root / "tracks.csv").write_text("timestamp_ns,feature_id,u,v\n")
+    return root
+
+
+class Recorder:
+    """Stands in for `vio <stage>`: writes the stage's outputs, records the call."""
+
+    def __init__(self, stages):
+        self.outputs = {s.name: s.outputs for s in stages}
+        self.calls: list[str] = []
+
+    def __call__(self, name, args):
+        self.calls.append(name)
+        for p in self.outputs[name]:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text("{}" if p.suffix == ".json" else name)
+
+
+def _configs(tmp_path: Path) -> Path:
+    cfg_dir = tmp_path / "configs"
+    cfg_dir.mkdir()
+    for name in ("euroc.yaml", "imu.yaml", "optimize.yaml", "evaluate.yaml"):
+        (cfg_dir / name).write_text("{}\n")
+    return cfg_dir
+
+
+def _bump(path: Path) -> None:
+    t = time.time() + 5
+    os.utime(path, (t, t))
+
+
+def test_second_run_does_nothing_and_config_touch_reruns_from_its_stage(tmp_path):
+    ds = _fake_dataset(tmp_path / "ds")
+    cfg_dir = _configs(tmp_path)
+    out = tmp_path / "out"
+    cfg = PipelineConfig()
+    rec = Recorder(plan_stages(ds, out, cfg, cfg_dir))
+
+    first = run_pipeline(ds, out, cfg, cfg_dir, rec)
+    assert rec.calls == ["track", "preintegrate", "optimize", "evaluate"]
+    assert [o.status for o in first.outcomes] == ["ran"] * 4
+
+    rec.calls.clear()
+    second = run_pipeline(ds, out, cfg, cfg_dir, rec)
+    assert rec.calls == []
+    assert [o.status for o in second.outcomes] == ["skipped"] * 4
+
+    # touching the optimizer's config re-runs optimize and what depends on it, not the front end
+    _bump(cfg_dir / "optimize.yaml")
+    run_pipeline(ds, out, cfg, cfg_dir, rec)
+    assert rec.calls == ["optimize", "evaluate"]
+
+
+def test_missing_output_and_changed_arguments_rerun(tmp_path):
+    ds = _fake_dataset(tmp_path / "ds")
+    out = tmp_path / "out"
+    cfg = PipelineConfig()
+    rec = Recorder(plan_stages(ds, out, cfg, None))
+    run_pipeline(ds, out, cfg, None, rec)
+
+    # an interrupted optimize leaves some of its files missing: it and evaluate re-run
+    (out / "covariance.csv").unlink()
+    rec.calls.clear()
+    run_pipeline(ds, out, cfg, None, rec)
+    assert rec.calls == ["optimize", "evaluate"]
+
+    # other arguments (here the alignment) re-run the stage that takes them
+    rec.calls.clear()
+    run_pipeline(ds, out, PipelineConfig(align="se3"), None, rec)
+    assert rec.calls == ["evaluate"]
+
+    rec.calls.clear()
+    run_pipeline(ds, out, cfg, None, rec, from_stage="preintegrate")
+    assert rec.calls == ["preintegrate", "optimize", "evaluate"]
+
+
+def test_dataset_tracks_skip_front_end_and_no_groundtruth_skips_evaluate(tmp_path):
+    ds = _fake_dataset(tmp_path / "ds", with_gt=False, with_tracks=True)
+    out = tmp_path / "out"
+    cfg = PipelineConfig()
+    stages = plan_stages(ds, out, cfg, None, use_dataset_tracks=True)
+    assert [s.name for s in stages] == ["preintegrate", "optimize"]
+    assert str(ds / "tracks.csv") in stages[0].args
+    # without ground truth the back end must start from a static period
+    assert stages[1].args[stages[1].args.index("--init") + 1] == "static"
+    rec = Recorder(stages)
+    result = run_pipeline(ds, out, cfg, None, rec, use_dataset_tracks=True)
+    assert {o.name: o.status for o in result.outcomes} == {
+        "track": "not applicable", "preintegrate": "ran", "optimize": "ran", "evaluate": "not applicable"}
+
+
+def test_bad_pipeline_inputs_name_the_file(tmp_path):
+    ds = _fake_dataset(tmp_path / "ds", with_gt=False)
+    with pytest.raises(InputError, match="tracks.csv"):
+        plan_stages(ds, tmp_path / "out", PipelineConfig(), None, use_dataset_tracks=True)
+    with pytest.raises(InputError, match="groundtruth"):
+        plan_stages(ds, tmp_path / "out", PipelineConfig(preintegration_bias="groundtruth"), None)
+    with pytest.raises(InputError, match="euroc.yaml"):
+        plan_stages(ds, tmp_path / "out", PipelineConfig(), tmp_path)

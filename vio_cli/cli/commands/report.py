@@ -1,0 +1,42 @@
+"""`vio report`: gather many runs' metrics.json into one table (Markdown and CSV too)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from rich.table import Table
+
+from vio_cli.cli.common import console
+from vio_cli.io.atomic import atomic_write_text
+from vio_cli.pipeline.report import build_report, gather_metrics, to_csv, to_markdown
+
+
+@click.command("report")
+@click.argument("results_dirs", nargs=-1, required=True, type=click.Path(file_okay=False))
+@click.option("--lengths", default="", metavar="L1,L2,...",
+              help="Relative-error columns at these segment lengths in metres (default: the middle length).")
+@click.option("-o", "--out", "out_prefix", type=click.Path(dir_okay=False), default=None,
+              help="Write OUT.md and OUT.csv (default: report.md and report.csv in the first RESULTS_DIR).")
+def command(results_dirs, lengths, out_prefix):
+    """Table of the metrics.json found below each RESULTS_DIR.
+
+    Rows are sequences (the folders holding the metrics); each RESULTS_DIR is one
+    configuration or method (a group of columns): ATE, relative error, update time.
+    """
+    try:
+        lengths_m = [float(x) for x in lengths.split(",") if x.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated numbers, got {lengths!r}", param_hint="--lengths")
+    entries = gather_metrics([Path(d) for d in results_dirs])
+    header, rows = build_report(entries, lengths_m)
+    prefix = Path(out_prefix) if out_prefix else Path(results_dirs[0]) / "report"
+    atomic_write_text(prefix.with_suffix(".md"), to_markdown(header, rows))
+    atomic_write_text(prefix.with_suffix(".csv"), to_csv(header, rows))
+    table = Table(title=f"vio report ({len(rows)} sequences)")
+    for i, h in enumerate(header):
+        table.add_column(h, justify="left" if i == 0 else "right")
+    for r in rows:
+        table.add_row(*r)
+    console.print(table)
+    console.print(f"written: {prefix.with_suffix('.md')}, {prefix.with_suffix('.csv')}")

@@ -1,0 +1,144 @@
+"""`vio report`: the metrics.json of many runs in one table, as VIO papers compare systems.
+
+Layout: each RESULTS_DIR given is one configuration or method (a column group); every
+metrics.json below it is one sequence (a row), named by the folder that holds its
+`evaluation/` (or the metrics.json itself). A metrics.json holding several estimates
+(`vio evaluate A B --labels ...`) contributes one column per label.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from vio_cli.io.errors import InputError
+
+
+@dataclass(frozen=True)
+class ReportEntry:
+    sequence: str
+    method: str
+    metrics: dict  # one estimate's metrics (the per-label entry of metrics.json)
+
+
+def _sequence_name(results_dir: Path, metrics_path: Path) -> str:
+    folder = metrics_path.parent
+    if folder.name == "evaluation":
+        folder = folder.parent
+    rel = folder.relative_to(results_dir) if folder != results_dir else Path(results_dir.name)
+    return str(rel)
+
+
+def _estimates_of(doc: dict, path: Path) -> dict[str, dict]:
+    if isinstance(doc.get("estimates"), dict) and doc["estimates"]:
+        return doc["estimates"]
+    if "ate_trans_rmse_m" in doc:
+        return {doc.get("label", "estimate"): doc}
+    raise InputError(path, "not a metrics.json written by vio evaluate (no 'estimates' or 'ate_trans_rmse_m')")
+
+
+def gather_metrics(results_dirs: list[Path]) -> list[ReportEntry]:
+    entries: list[ReportEntry] = []
+    for rd in results_dirs:
+        rd = Path(rd)
+        if not rd.is_dir():
+            raise InputError(rd, "results folder not found")
+        found = sorted(rd.rglob("metrics.json"))
+        if not found:
+            raise InputError(rd, "no metrics.json below this folder (run vio evaluate or vio run first)")
+        for path in found:
+            try:
+                doc = json.loads(path.read_text())
+            except json.JSONDecodeError as exc:
+                raise InputError(path, f"invalid JSON: {exc.msg}", line=exc.lineno) from None
+            ests = _estimates_of(doc, path)
+            for label, m in ests.items():
+                method = rd.name if len(ests) == 1 else (f"{rd.name}/{label}" if len(results_dirs) > 1 else label)
+                entries.append(ReportEntry(_sequence_name(rd, path), method, m))
+    return entries
+
+
+def _relative_median_percent(m: dict, length_m: float | None, index: int | None) -> float | None:
+    segs = m.get("relative_errors") or []
+    if not segs:
+        return None
+    if length_m is not None:
+        seg = min(segs, key=lambda s: abs(s["length_m"] - length_m))
+        if abs(seg["length_m"] - length_m) > 0.05 * length_m:
+            return None
+    else:
+        seg = segs[index if index is not None else len(segs) // 2]
+    return (seg.get("trans_percent") or {}).get("median")
+
+
+def report_columns(lengths_m: list[float]) -> list[tuple[str, callable]]:
+    """(header, value getter) for every column of one method."""
+    cols = [("ATE [m]", lambda m: m.get("ate_trans_rmse_m")),
+            ("ATE rot [deg]", lambda m: m.get("ate_rot_rmse_deg"))]
+    if lengths_m:
+        for L in lengths_m:
+            cols.append((f"RE {L:g} m [%]", lambda m, L=L: _relative_median_percent(m, L, None)))
+    else:
+        cols.append(("RE mid [%]", lambda m: _relative_median_percent(m, None, None)))
+    cols.append(("update [ms]", lambda m: ((m.get("timing") or {}).get("update_ms") or {}).get("median")))
+    return cols
+
+
+def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the table: a row per sequence, column groups per method."""
+    methods = list(dict.fromkeys(e.method for e in entries))
+    sequences = list(dict.fromkeys(e.sequence for e in entries))
+    cols = report_columns(lengths_m)
+    header = ["sequence"] + [f"{meth}: {name}" if len(methods) > 1 else name for meth in methods for name, _ in cols]
+    by_key = {(e.sequence, e.method): e.metrics for e in entries}
+    rows = []
+    for seq in sequences:
+        row = [seq]
+        for meth in methods:
+            m = by_key.get((seq, meth))
+            for _, get in cols:
+                v = None if m is None else get(m)
+                row.append("-" if v is None else f"{v:.4g}")
+        rows.append(row)
+    return header, rows
+
+
+def to_markdown(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(header: list[str], rows: list[list[str]]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows([[("" if c == "-" else c) for c in r] for r in rows])
+    return buf.getvalue()
+
+
+def accuracy_rows(metrics: dict) -> list[tuple[str, str]]:
+    """The headline figures of one metrics.json, for `vio run`'s summary."""
+    out = []
+    for label, m in _estimates_of(metrics, Path("metrics.json")).items():
+        prefix = "" if len(metrics.get("estimates") or {}) <= 1 else f"{label}: "
+        for key, name, fmt in (("ate_trans_rmse_m", "ATE translation RMSE [m]", "{:.4f}"),
+                               ("ate_rot_rmse_deg", "ATE rotation RMSE [deg]", "{:.3f}"),
+                               ("path_length_m", "path length [m]", "{:.1f}"),
+                               ("num_poses", "keyframes evaluated", "{}")):
+            if m.get(key) is not None:
+                out.append((prefix + name, fmt.format(m[key])))
+        if m.get("ate_trans_rmse_m") is not None and m.get("path_length_m"):
+            out.append((prefix + "ATE / path length [%]", f"{100 * m['ate_trans_rmse_m'] / m['path_length_m']:.3f}"))
+        for seg in m.get("relative_errors") or []:
+            med = (seg.get("trans_percent") or {}).get("median")
+            if med is not None:
+                out.append((prefix + f"relative error over {seg['length_m']:.3g} m, median [%]", f"{med:.3f}"))
+        upd = ((m.get("timing") or {}).get("update_ms") or {}).get("median")
+        if upd is not None:
+            out.append((prefix + "update time, median [ms]", f"{upd:.2f}"))
+    return out
