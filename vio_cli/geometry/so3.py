@@ -14,6 +14,8 @@ import numpy as np
 # Below this angle the closed forms lose digits to cancellation (1 - cos x, x - sin x);
 # the Taylor series used instead are accurate to ~1e-16 there.
 _SMALL_ANGLE = 1e-4
+# Log reads the axis from the symmetric part of R above pi - _NEAR_PI (see `log`).
+_NEAR_PI = 0.1
 
 
 def hat(w: np.ndarray) -> np.ndarray:
@@ -45,7 +47,9 @@ def _angle_coefficients(phi: np.ndarray):
     small = t < _SMALL_ANGLE
     ts = np.where(small, 1.0, t)  # avoid 0/0 in the branch that is discarded
     a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(ts)) / (ts * ts))
+    # 1 - cos t = 2 sin^2(t/2): no cancellation just above the series threshold (the plain form
+    # lost ~1e-8 relative in b there, i.e. ~2e-13 absolute in Jr at t ~ 1e-4)
+    b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, 2.0 * np.sin(0.5 * ts) ** 2 / (ts * ts))
     c = np.where(small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0, (ts - np.sin(ts)) / (ts ** 3))
     return t, t2, a, b, c
 
@@ -74,7 +78,9 @@ def log(R: np.ndarray) -> np.ndarray:
     t = np.arctan2(sin_t, cos_t)  # better conditioned than arccos near 0 and pi
 
     small = t < _SMALL_ANGLE
-    near_pi = t > np.pi - 1e-3
+    # t / sin(t) amplifies rounding in R by 1/sin(t) (5e-13 at pi - 1e-3); the symmetric-part
+    # branch below is accurate to ~eps for any t > pi/2, so use it well before pi.
+    near_pi = t > np.pi - _NEAR_PI
     # bulk and small angle: phi = t / sin(t) * skew
     ts = np.where(small | near_pi, 1.0, t)
     factor = np.where(small, 1.0 + t * t / 6.0 + 7.0 * t ** 4 / 360.0, ts / np.where(small | near_pi, 1.0, np.sin(ts)))
@@ -110,6 +116,8 @@ def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
 
     The coefficient of W^2 is 1/t^2 - (1 + cos t) / (2 t sin t); it is singular at
     t = 2 pi but finite at pi (1/pi^2), so only the small-angle series is needed.
+    It is evaluated as 1/t^2 - 1 / (2 t tan(t/2)) (since (1 + cos t)/sin t = cot(t/2)),
+    which avoids the 0/0 of (1 + cos t)/sin t near pi (that form lost ~1e-9 at pi - 1e-9).
     """
     phi = np.asarray(phi, dtype=float)
     t2 = np.einsum("...i,...i->...", phi, phi)
@@ -119,7 +127,7 @@ def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
     d = np.where(
         small,
         1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0,
-        1.0 / (ts * ts) - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(ts)),
+        1.0 / (ts * ts) - 1.0 / (2.0 * ts * np.tan(0.5 * ts)),
     )
     W = hat(phi)
     return np.eye(3) + 0.5 * W + d[..., None, None] * (W @ W)

@@ -35,11 +35,18 @@ def _diagnose(path: Path, lines: list[str], numbers: list[int], ncols: int, deli
         if len(fields) != ncols:
             raise InputError(path, f"expected {ncols} columns, found {len(fields)}", line=n)
         for k, f in enumerate(fields):
+            integer = k == 0 and int_first
             try:
-                int(f) if (k == 0 and int_first) else float(f)
+                # Python's int()/float() accept digit separators ("1_000") that numpy's parser
+                # refuses; reject them here too so the failing line is the one reported
+                if "_" in f:
+                    raise ValueError
+                value = int(f) if integer else float(f)
             except ValueError:
-                kind = "an integer timestamp" if (k == 0 and int_first) else "a number"
+                kind = "an integer timestamp" if integer else "a number"
                 raise InputError(path, f"column {k + 1} is not {kind}: {f.strip()!r}", line=n) from None
+            if integer and not -2 ** 63 <= value < 2 ** 63:
+                raise InputError(path, f"column 1: timestamp {value} is out of the int64 range", line=n)
     raise InputError(path, "could not be parsed as numeric CSV")
 
 

@@ -102,8 +102,12 @@ def load_sensor_yaml(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
-    text = path.read_text()
-    text = "\n".join(l for l in text.splitlines() if not l.startswith("%YAML"))
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"cannot read: {exc}") from None
+    # blank the directive rather than drop it, so YAML error line numbers match the file
+    text = "\n".join("" if l.startswith("%YAML") else l for l in text.splitlines())
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -39,10 +39,12 @@ def read_tum(path: str | Path) -> TumTrajectory:
 
 
 def format_tum(t_s: np.ndarray, p: np.ndarray, R: np.ndarray) -> str:
+    """TUM text; numbers as Python's shortest round-trip repr, so read_tum(write_tum(x)) returns
+    exactly the same t_s and p (a fixed %.9f lost up to 5e-10 m, and timestamps near 0 s)."""
     q = wxyz_to_xyzw(rotation_to_quat_wxyz(R))
+    rows = np.column_stack([np.asarray(t_s, dtype=float), np.asarray(p, dtype=float).reshape(-1, 3), q])
     lines = ["# timestamp tx ty tz qx qy qz qw"]
-    for ti, pi, qi in zip(t_s, p, q):
-        lines.append(f"{ti:.9f} " + " ".join(f"{x:.9f}" for x in pi) + " " + " ".join(f"{x:.9f}" for x in qi))
+    lines.extend(" ".join(map(repr, row)) for row in rows.tolist())
     return "\n".join(lines) + "\n"
 
 
