@@ -64,4 +64,4 @@ seq/%:
 	$(MAKE) --no-print-directory DATASET=$(DATA_ROOT)/$* OUT=$(RESULTS)/$* evaluate
 
 sample-data:
-	@echo "set by the simulator"
+	$(VIO) simulate -o sample_data --config $(CONFIGS)/sample.yaml --seed 0 --render

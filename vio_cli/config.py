@@ -105,6 +105,14 @@ def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
     return obj
 
 
+def config_from_dict(cls: type[T], data: dict, source: str) -> T:
+    """`cls` from a mapping (e.g. a config recorded inside another YAML file), validated like load_config;
+    errors name `source` and the dotted key."""
+    if not isinstance(data, dict):
+        raise ConfigError(source, "a config must be a mapping")
+    return _build(cls, merge_dicts(to_dict(cls()), data), source)
+
+
 def to_dict(obj) -> dict:
     return dataclasses.asdict(obj)
 

@@ -1,0 +1,58 @@
+"""`vio simulate --from DATASET` (issue 4, Must show 3): a real recording's IMU and ground truth, unchanged,
+with synthetic landmarks on the walls of a room around the true trajectory and tracks along it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from vio_cli.cli.main import cli
+from vio_cli.io.euroc import read_camera_sensor, read_groundtruth, read_imu
+from vio_cli.io.tracks import read_tracks
+from vio_cli.simulation.config import EUROC_CAM0_T_BS
+from vio_cli.simulation.dataset import interpolate_groundtruth_pose
+
+
+def test_real_imu_and_groundtruth_kept_and_tracks_synthesised_along_the_true_trajectory(tmp_path, euroc_v1_02_imu):
+    source, out = euroc_v1_02_imu, tmp_path / "v102_sim"
+    result = CliRunner().invoke(cli, ["simulate", "--from", str(source), "-o", str(out), "--seed", "2"])
+    assert result.exit_code == 0, result.output
+    for rel in ("mav0/imu0/data.csv", "mav0/imu0/sensor.yaml", "mav0/state_groundtruth_estimate0/data.csv"):
+        assert (out / rel).read_bytes() == (source / rel).read_bytes()
+    cam = read_camera_sensor(out)
+    np.testing.assert_array_equal(cam.T_BS, np.asarray(EUROC_CAM0_T_BS).reshape(4, 4))
+    imu, gt = read_imu(source), read_groundtruth(source)
+    tracks = read_tracks(out / "tracks.csv")
+    kf = tracks.keyframe_times_ns
+    span = min(imu.t_ns[-1], gt.t_ns[-1]) - max(imu.t_ns[0], gt.t_ns[0])
+    assert len(kf) == int(span * 1e-9 * 2.5) + 1 and np.all(np.diff(kf) == 400_000_000)
+    assert kf[0] > max(imu.t_ns[0], gt.t_ns[0]) and kf[-1] <= min(imu.t_ns[-1], gt.t_ns[-1])
+    assert np.all(np.unique(tracks.t_ns, return_counts=True)[1] == 50)
+    # landmarks on the faces of a box around the ground truth's bounding box
+    landmarks = np.loadtxt(out / "landmarks.csv", delimiter=",", skiprows=1)[:, 1:]
+    lo, hi = gt.p.min(axis=0) - [2.5, 2.5, 1.5], gt.p.max(axis=0) + [2.5, 2.5, 1.5]
+    on_face = np.any(np.isclose(landmarks, lo, atol=1e-8) | np.isclose(landmarks, hi, atol=1e-8), axis=1)
+    assert on_face.all() and np.all((landmarks >= lo - 1e-8) & (landmarks <= hi + 1e-8))
+    # reprojection through the interpolated ground truth and the EuRoC T_BC = tracks minus 1 px noise
+    R_WB, p_WB = interpolate_groundtruth_pose(gt, tracks.t_ns)
+    R_WC, p_WC = R_WB @ cam.T_BS[:3, :3], p_WB + R_WB @ cam.T_BS[:3, 3]
+    X_C = np.einsum("nji,nj->ni", R_WC, landmarks[tracks.feature_id] - p_WC)
+    assert np.all(X_C[:, 2] > 0.2)
+    uv = (cam.K @ (X_C / X_C[:, 2:3]).T).T[:, :2]
+    res = tracks.uv - uv
+    assert np.sqrt(np.mean(res ** 2)) == pytest.approx(1.0, abs=0.04)
+    w, h = cam.resolution
+    assert np.all((uv >= 0) & (uv <= [w - 1, h - 1]))
+
+
+def test_from_a_folder_without_groundtruth_fails_cleanly(tmp_path, euroc_v1_02_imu):
+    src = tmp_path / "imu_only" / "mav0" / "imu0"
+    src.mkdir(parents=True)
+    for name in ("data.csv", "sensor.yaml"):
+        (src / name).write_bytes((euroc_v1_02_imu / "mav0" / "imu0" / name).read_bytes())
+    out = tmp_path / "out"
+    result = CliRunner().invoke(cli, ["simulate", "--from", str(tmp_path / "imu_only"), "-o", str(out)])
+    assert result.exit_code == 2
+    assert "state_groundtruth_estimate0/data.csv: file not found" in result.output
+    assert not out.exists()

@@ -1,0 +1,77 @@
+"""`vio simulate`: the paper's simulated scenario (Sec. VIII-A) as a EuRoC ASL folder with ground truth."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.config import load_config
+from vio_cli.simulation.config import SimulationConfig
+from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
+
+_STAGES = {"imu": "simulating IMU, ground truth, tracks", "render": "rendering frames"}
+
+
+@click.command("simulate")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output ASL folder (with --runs: the folder holding run_000/, run_001/, ...).")
+@config_option
+@set_option
+@click.option("--seed", type=int, default=0, show_default=True, help="Noise realisation (bit-for-bit reproducible).")
+@click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Monte Carlo realisations: OUTDIR/run_000 ... with seeds SEED, SEED+1, ...")
+@click.option("--render", is_flag=True, help="Also render grayscale PNGs of the textured room (mav0/cam0/data/).")
+@click.option("--duration", type=float, default=None, help="Cut the trajectory to at most this many seconds.")
+@click.option("--from", "source", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Keep this recording's imu0 and ground truth; synthesise only landmarks and tracks along it.")
+def command(out_dir, config_path, overrides, seed, runs, render, duration, source):
+    """Simulate a visual-inertial dataset (circle of 3 m with vertical oscillation, 120 m, by default).
+
+    Writes mav0/imu0, mav0/cam0, mav0/state_groundtruth_estimate0 (EuRoC layout), tracks.csv
+    (undistorted pixel observations of the landmarks at the keyframes) and landmarks.csv.
+    """
+    extra = list(overrides)
+    if duration is not None and source is not None:
+        raise click.UsageError("--duration cannot be combined with --from (the recording's IMU is kept whole)")
+    if duration is not None:
+        if not duration > 0:
+            raise click.BadParameter(f"must be positive, got {duration}", param_hint="--duration")
+        extra.append(f"trajectory.max_duration_s={duration}")
+    if render:
+        extra.append("render.enabled=true")
+    config = load_config(SimulationConfig, config_path, extra)
+    out = Path(out_dir)
+    targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+               TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as bar:
+        runs_task = bar.add_task("runs", total=len(targets), rate="") if runs > 1 else None
+        for target, run_seed in targets:
+            tasks: dict[str, tuple[int, float]] = {}
+
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    task = bar.add_task(f"{target.name}: {_STAGES.get(stage, stage)}", total=total, rate="")
+                    tasks[stage] = (task, time.perf_counter())
+                task, started = tasks[stage]
+                elapsed = time.perf_counter() - started
+                rate = f"{done / elapsed:.1f} frames/s" if stage == "render" and elapsed > 0 and done else ""
+                bar.update(task, completed=done, total=total, rate=rate)
+
+            if source is None:
+                ds = simulate_dataset(config, run_seed, progress=progress)
+            else:
+                ds = simulate_from_recording(source, config, run_seed, progress=progress)
+            write_dataset(ds, target, progress=progress)
+            if runs_task is not None:
+                bar.advance(runs_task)
+            n_kf = len(ds.keyframe_index)
+            duration_s = (int(ds.imu.t_ns[-1]) - int(ds.imu.t_ns[0])) * 1e-9
+            console.print(f"{target}: {len(ds.imu)} IMU samples, {duration_s:.1f} s, {len(ds.frame_t_ns)} camera frames"
+                          f"{' (rendered)' if config.render.enabled else ''}, {n_kf} keyframes, "
+                          f"{len(ds.tracks)} observations of {len(set(ds.tracks.feature_id.tolist()))} landmarks "
+                          f"(seed {run_seed})")

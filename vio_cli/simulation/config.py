@@ -1,0 +1,292 @@
+"""configs/simulation.yaml: every parameter of the simulated scenario (paper Sec. VIII-A).
+
+The defaults are the paper's scenario: a circle of 3 m radius with a sinusoidal vertical
+motion, 120 m in total, a camera looking outward at the landmark-carrying walls of a
+square room (Fig. 5), focal length 315 px, keyframes at 2.5 Hz, at most 50 observations
+per frame, sigma_px = 1, and the IMU densities of footnote 2.
+
+validate() raises ValueError(key, problem); vio_cli.config turns that into a one-line
+error naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PRESETS = ("circle", "figure_eight", "hover", "fast_rotation")
+
+# camera optical axis (z_C) along body x, image x_C along -y_B, image y_C along -z_B (image down):
+# the camera looks radially outward when the body's x axis points away from the circle's centre.
+DEFAULT_T_BC = (0.0, 0.0, 1.0, 0.05,
+                -1.0, 0.0, 0.0, 0.0,
+                0.0, -1.0, 0.0, -0.02,
+                0.0, 0.0, 0.0, 1.0)
+
+# EuRoC V1_01_easy cam0 T_BS (camera in the IMU frame of the VI-Sensor), for --from on EuRoC recordings
+EUROC_CAM0_T_BS = (0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975,
+                   0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768,
+                   -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949,
+                   0.0, 0.0, 0.0, 1.0)
+
+
+def _positive(obj, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not value > 0:
+            raise ValueError(name, f"must be positive, got {value}")
+
+
+def _non_negative(obj, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not value >= 0:
+            raise ValueError(name, f"must be >= 0, got {value}")
+
+
+def check_rigid(T: tuple[float, ...], key: str) -> np.ndarray:
+    M = np.asarray(T, dtype=float).reshape(4, 4)
+    R = M[:3, :3]
+    if (np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0
+            or np.abs(M[3] - [0, 0, 0, 1]).max() > 1e-12):
+        raise ValueError(key, "must be a rigid transform (16 numbers, row-major, rotation orthonormal)")
+    return M
+
+
+@dataclass(frozen=True)
+class CircleConfig:
+    """The paper's trajectory: x = r cos(wt), y = r sin(wt), z = z0 + A sin(n w t), yaw = wt."""
+
+    radius: float = 3.0  # m
+    speed: float = 1.0  # m/s, horizontal speed along the circle (w = speed / radius)
+    vertical_amplitude: float = 0.5  # m
+    vertical_cycles_per_loop: float = 2.0
+
+    def validate(self) -> None:
+        _positive(self, "radius", "speed", "vertical_cycles_per_loop")
+        _non_negative(self, "vertical_amplitude")
+
+
+@dataclass(frozen=True)
+class FigureEightConfig:
+    """Lemniscate of Gerono: x = a sin(wt), y = a/2 sin(2wt); yaw turns at w (the camera sweeps the walls)."""
+
+    half_width: float = 3.0  # m
+    angular_rate: float = 0.3  # rad/s, w
+    vertical_amplitude: float = 0.3  # m
+    vertical_cycles_per_loop: float = 1.0
+
+    def validate(self) -> None:
+        _positive(self, "half_width", "angular_rate", "vertical_cycles_per_loop")
+        _non_negative(self, "vertical_amplitude")
+
+
+@dataclass(frozen=True)
+class HoverConfig:
+    """Small motion about the centre, the camera facing a wall (yaw ~ yaw_deg)."""
+
+    amplitude: float = 0.15  # m, per axis
+    frequency_hz: float = 0.25
+    yaw_deg: float = 0.0
+    yaw_amplitude_deg: float = 10.0
+
+    def validate(self) -> None:
+        _positive(self, "amplitude", "frequency_hz")
+        _non_negative(self, "yaw_amplitude_deg")
+
+
+@dataclass(frozen=True)
+class FastRotationConfig:
+    """Near-hover with fast yaw: yaw = mean_yaw_rate t + A sin(2 pi f t); peak rate mean + 2 pi f A."""
+
+    amplitude: float = 0.1  # m, small translation per axis
+    frequency_hz: float = 0.3
+    mean_yaw_rate: float = 1.5  # rad/s
+    yaw_oscillation_amplitude: float = 0.5  # rad
+    yaw_oscillation_frequency_hz: float = 1.0
+
+    def validate(self) -> None:
+        _positive(self, "amplitude", "frequency_hz", "yaw_oscillation_frequency_hz")
+        _non_negative(self, "yaw_oscillation_amplitude")
+
+
+@dataclass(frozen=True)
+class AttitudeWobbleConfig:
+    """Roll and pitch oscillations added to every preset (they excite the IMU in all axes)."""
+
+    roll_amplitude_deg: float = 5.0
+    roll_frequency_hz: float = 0.17
+    pitch_amplitude_deg: float = 5.0
+    pitch_frequency_hz: float = 0.23
+
+    def validate(self) -> None:
+        _non_negative(self, "roll_amplitude_deg", "pitch_amplitude_deg")
+        _positive(self, "roll_frequency_hz", "pitch_frequency_hz")
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    preset: str = "circle"
+    length_m: float = 120.0  # circle, figure_eight: the duration follows from the path length
+    duration_s: float = 30.0  # hover, fast_rotation
+    max_duration_s: float | None = None  # cut any preset short (vio simulate --duration)
+    center: tuple[float, float, float] = (0.0, 0.0, 1.5)  # m, world
+    circle: CircleConfig = field(default_factory=CircleConfig)
+    figure_eight: FigureEightConfig = field(default_factory=FigureEightConfig)
+    hover: HoverConfig = field(default_factory=HoverConfig)
+    fast_rotation: FastRotationConfig = field(default_factory=FastRotationConfig)
+    attitude: AttitudeWobbleConfig = field(default_factory=AttitudeWobbleConfig)
+
+    def validate(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError("preset", f"must be one of {', '.join(PRESETS)}; got {self.preset!r}")
+        _positive(self, "length_m", "duration_s")
+        if self.max_duration_s is not None and not self.max_duration_s > 0:
+            raise ValueError("max_duration_s", f"must be positive, got {self.max_duration_s}")
+
+
+@dataclass(frozen=True)
+class ImuSimConfig:
+    rate_hz: float = 200.0
+    # continuous-time densities (paper footnote 2), also written to imu0/sensor.yaml
+    gyro_noise_density: float = 0.0007  # rad / (s sqrt(Hz))
+    acc_noise_density: float = 0.019  # m / (s^2 sqrt(Hz))
+    gyro_random_walk: float = 0.0004  # rad / (s^2 sqrt(Hz))
+    acc_random_walk: float = 0.012  # m / (s^3 sqrt(Hz))
+    # switches: false keeps the densities in sensor.yaml but adds no such noise to the samples
+    white_noise: bool = True
+    bias_random_walk: bool = True
+    initial_gyro_bias: tuple[float, float, float] = (0.002, -0.003, 0.001)  # rad/s
+    initial_acc_bias: tuple[float, float, float] = (0.05, -0.04, 0.03)  # m/s^2
+    gravity: float = 9.81  # m/s^2 along -z of the world
+
+    def validate(self) -> None:
+        _positive(self, "rate_hz", "gyro_noise_density", "acc_noise_density", "gyro_random_walk",
+                  "acc_random_walk", "gravity")
+
+
+@dataclass(frozen=True)
+class CameraSimConfig:
+    resolution: tuple[int, int] = (752, 480)  # width, height
+    focal_length: float = 315.0  # px (fu = fv)
+    principal_point: tuple[float, float] | None = None  # px; null = the image centre
+    # radial-tangential [k1, k2, p1, p2] of the rendered images (cam0/sensor.yaml); tracks stay undistorted
+    distortion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    T_BC: tuple[float, ...] = DEFAULT_T_BC  # camera in the body (IMU) frame, row-major 4x4 (= cam0 T_BS)
+    rate_hz: float = 20.0  # camera frames (cam0/data.csv, rendered images)
+    keyframe_rate_hz: float = 2.5  # tracks.csv; rate_hz must be an integer multiple
+    # the camera clock is offset from the IMU clock by this fraction of an IMU period, so keyframes fall
+    # between IMU samples as in real data (exercises the partial intervals of preintegration)
+    time_offset_imu_periods: float = 0.37
+    max_observations_per_frame: int = 50
+    pixel_noise_sigma: float = 1.0  # px, isotropic Gaussian on the undistorted pixels
+    pixel_noise: bool = True
+    min_depth: float = 0.2  # m
+    border_margin_px: float = 8.0  # a landmark is observed if it projects this far inside the image
+
+    @property
+    def intrinsics(self) -> tuple[float, float, float, float]:
+        w, h = self.resolution
+        cu, cv = self.principal_point if self.principal_point is not None else ((w - 1) / 2.0, (h - 1) / 2.0)
+        return (self.focal_length, self.focal_length, float(cu), float(cv))
+
+    @property
+    def frames_per_keyframe(self) -> int:
+        return int(round(self.rate_hz / self.keyframe_rate_hz))
+
+    def validate(self) -> None:
+        _positive(self, "focal_length", "rate_hz", "keyframe_rate_hz", "pixel_noise_sigma", "min_depth")
+        _non_negative(self, "border_margin_px", "time_offset_imu_periods")
+        if min(self.resolution) <= 0:
+            raise ValueError("resolution", f"must be positive [width, height], got {list(self.resolution)}")
+        if self.max_observations_per_frame <= 0:
+            raise ValueError("max_observations_per_frame", f"must be positive, got {self.max_observations_per_frame}")
+        ratio = self.rate_hz / self.keyframe_rate_hz
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError("rate_hz", f"must be an integer multiple of keyframe_rate_hz ({self.keyframe_rate_hz})"
+                                        f", got {self.rate_hz}")
+        if self.time_offset_imu_periods >= 1:
+            raise ValueError("time_offset_imu_periods", f"must be in [0, 1), got {self.time_offset_imu_periods}")
+        check_rigid(self.T_BC, "T_BC")
+
+
+@dataclass(frozen=True)
+class RoomConfig:
+    """An axis-aligned box; landmarks lie on its walls (and optionally floor and ceiling)."""
+
+    half_size: float = 6.0  # m, square room centred on the trajectory centre (x, y)
+    floor_z: float = -0.5  # m
+    ceiling_z: float = 3.5  # m
+    wall_landmark_density: float = 8.0  # landmarks per m^2 of wall
+    floor_ceiling_landmark_density: float = 0.0  # the paper: landmarks on the walls only
+    landmark_seed: int = 0  # the map (landmarks, texture) is fixed across Monte Carlo runs (--seed)
+
+    def validate(self) -> None:
+        _positive(self, "half_size", "wall_landmark_density")
+        _non_negative(self, "floor_ceiling_landmark_density")
+        if not self.ceiling_z > self.floor_z:
+            raise ValueError("ceiling_z", f"must be above floor_z ({self.floor_z}), got {self.ceiling_z}")
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    enabled: bool = False  # vio simulate --render
+    texel_size: float = 0.01  # m per texture pixel
+    texture_contrast: float = 1.0  # scales the texture around mid-grey
+    noise_amplitude: float = 28.0  # grey levels (std) of the multi-scale noise background
+    finest_noise_scale: float = 0.04  # m, the smallest octave of the noise (larger: smoother, smaller PNGs)
+    shapes_per_m2: float = 14.0  # random discs, triangles, quadrilaterals of 3-40 cm
+    png_compression: int = 3  # 0-9 (cv2.IMWRITE_PNG_COMPRESSION)
+
+    def validate(self) -> None:
+        _positive(self, "texel_size", "texture_contrast", "finest_noise_scale")
+        _non_negative(self, "noise_amplitude", "shapes_per_m2")
+        if not 0 <= self.png_compression <= 9:
+            raise ValueError("png_compression", f"must be in 0..9, got {self.png_compression}")
+
+
+@dataclass(frozen=True)
+class FromRecordingConfig:
+    """vio simulate --from DATASET: the real IMU and ground truth, synthetic landmarks around them."""
+
+    T_BC: tuple[float, ...] = EUROC_CAM0_T_BS
+    wall_margin: float = 2.5  # m beyond the ground truth's bounding box (x, y)
+    floor_margin: float = 1.5  # m below its lowest point
+    ceiling_margin: float = 1.5  # m above its highest point
+    floor_ceiling_landmark_density: float = 3.0  # per m^2 (a real camera also looks up and down)
+
+    def validate(self) -> None:
+        _positive(self, "wall_margin", "floor_margin", "ceiling_margin")
+        _non_negative(self, "floor_ceiling_landmark_density")
+        check_rigid(self.T_BC, "T_BC")
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    imu: ImuSimConfig = field(default_factory=ImuSimConfig)
+    camera: CameraSimConfig = field(default_factory=CameraSimConfig)
+    room: RoomConfig = field(default_factory=RoomConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    from_recording: FromRecordingConfig = field(default_factory=FromRecordingConfig)
+    start_time_ns: int = 1_600_000_000_000_000_000
+
+    def validate(self) -> None:
+        """Cross-section checks (each section validates itself first)."""
+        for name in ("trajectory", "imu", "camera", "room", "render", "from_recording"):
+            try:
+                getattr(self, name).validate()
+            except ValueError as exc:
+                key, problem = exc.args[:2]
+                raise ValueError(f"{name}.{key}", problem) from None
+        if self.start_time_ns < 0:
+            raise ValueError("start_time_ns", f"must be >= 0, got {self.start_time_ns}")
+        c = self.trajectory.center
+        r = self.room
+        if not r.floor_z < c[2] < r.ceiling_z:
+            raise ValueError("trajectory.center", f"z = {c[2]} is outside the room ({r.floor_z}..{r.ceiling_z})")
+        # the visibility check (enough landmarks in every keyframe) needs the geometry
+        from vio_cli.simulation.scenario import check_visibility
+
+        check_visibility(self)

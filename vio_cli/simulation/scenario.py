@@ -1,0 +1,128 @@
+"""Clocks, the landmark map and the per-keyframe observations of a simulated scenario."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vio_cli.simulation.config import SimulationConfig
+from vio_cli.simulation.scene import CameraModel, Room, make_landmarks
+from vio_cli.simulation.trajectory import build_trajectory
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """IMU sample times and camera frame times (int64 ns), keyframes = every n-th frame."""
+
+    imu_t_ns: np.ndarray
+    frame_t_ns: np.ndarray
+    keyframe_index: np.ndarray  # indices into frame_t_ns
+    start_ns: int
+
+    @property
+    def keyframe_t_ns(self) -> np.ndarray:
+        return self.frame_t_ns[self.keyframe_index]
+
+    def seconds(self, t_ns: np.ndarray) -> np.ndarray:
+        """Seconds since the start (exact differences of int64 before the conversion to float)."""
+        return (np.asarray(t_ns, dtype=np.int64) - self.start_ns) * 1e-9
+
+
+def make_timeline(config: SimulationConfig, start_ns: int, end_ns: int) -> Timeline:
+    """IMU samples every round(1e9/rate) ns from start_ns to end_ns; camera frames on a clock offset by
+    a fraction of an IMU period (so they fall between IMU samples), inside the IMU span."""
+    imu_dt_ns = int(round(1e9 / config.imu.rate_hz))
+    n_imu = (end_ns - start_ns) // imu_dt_ns + 1
+    imu_t = start_ns + imu_dt_ns * np.arange(n_imu, dtype=np.int64)
+    return Timeline(imu_t_ns=imu_t, **camera_clock(config, int(imu_t[0]), int(imu_t[-1]), imu_dt_ns))
+
+
+def camera_clock(config: SimulationConfig, first_ns: int, last_ns: int, imu_dt_ns: int) -> dict:
+    cam = config.camera
+    offset_ns = int(round(cam.time_offset_imu_periods * imu_dt_ns))
+    n_frames = int(np.floor((last_ns - first_ns - offset_ns) * 1e-9 * cam.rate_hz)) + 1
+    n = np.arange(n_frames, dtype=np.int64)
+    frame_t = first_ns + offset_ns + np.round(n * (1e9 / cam.rate_hz)).astype(np.int64)
+    frame_t = frame_t[frame_t <= last_ns]
+    keyframe_index = np.arange(0, len(frame_t), cam.frames_per_keyframe, dtype=np.int64)
+    return dict(frame_t_ns=frame_t, keyframe_index=keyframe_index, start_ns=first_ns)
+
+
+def room_and_landmarks(config: SimulationConfig) -> tuple[Room, np.ndarray]:
+    """The default scenario's room (centred on the trajectory) and its landmarks (from room.landmark_seed:
+    the same map for every --seed, as in the paper's Monte Carlo runs)."""
+    room = Room.from_config(config.room, config.trajectory.center[:2])
+    rng = np.random.default_rng(np.random.SeedSequence([config.room.landmark_seed, 0x4C4D]))
+    landmarks = make_landmarks(room, config.room.wall_landmark_density, config.room.floor_ceiling_landmark_density,
+                               rng)
+    return room, landmarks
+
+
+def visible_landmarks(camera: CameraModel, R_WB: np.ndarray, p_WB: np.ndarray, landmarks: np.ndarray,
+                      min_depth: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(K,L) visibility mask and (K,L,2) undistorted pixels of every landmark in every keyframe.
+
+    Visible = in front of the camera (depth > min_depth) and inside the image by `margin` px, both
+    undistorted (tracks.csv) and, when the camera has distortion, distorted (the rendered image).
+    """
+    R_WC, p_WC = camera.camera_pose(R_WB, p_WB)
+    X_C = camera.world_to_camera(R_WC, p_WC, landmarks)
+    uv, depth = camera.project(X_C)
+    front = depth > min_depth
+    ok = front & camera.inside(np.where(front[..., None], uv, -1e9), margin)
+    if camera.has_distortion:
+        uv_d, _ = camera.project(X_C, distorted=True)
+        ok &= camera.inside(np.where(front[..., None], uv_d, -1e9), margin)
+    return ok, uv
+
+
+def select_observations(visible: np.ndarray, max_per_frame: int, rng: np.random.Generator) -> np.ndarray:
+    """(K,L) selection of at most `max_per_frame` visible landmarks per keyframe.
+
+    Like a feature tracker: landmarks tracked in the previous keyframe are kept while visible, and the
+    free slots are filled with randomly chosen newly visible ones. This gives long tracks.
+    """
+    K, L = visible.shape
+    chosen = np.zeros((K, L), dtype=bool)
+    previous = np.zeros(L, dtype=bool)
+    for k in range(K):
+        keep = previous & visible[k]
+        kept = np.flatnonzero(keep)
+        if len(kept) > max_per_frame:
+            kept = np.sort(rng.choice(kept, max_per_frame, replace=False))
+        candidates = np.flatnonzero(visible[k] & ~keep)
+        n_new = min(max_per_frame - len(kept), len(candidates))
+        new = rng.choice(candidates, n_new, replace=False) if n_new > 0 else np.zeros(0, dtype=int)
+        chosen[k, kept] = True
+        chosen[k, new] = True
+        previous = chosen[k]
+    return chosen
+
+
+def require_enough_visible(visible: np.ndarray, max_per_frame: int, keyframe_t_s: np.ndarray) -> None:
+    counts = visible.sum(axis=1)
+    if len(counts) and counts.min() < max_per_frame:
+        k = int(np.argmin(counts))
+        raise ValueError("camera.max_observations_per_frame",
+                         f"= {max_per_frame} is more than the {int(counts[k])} landmarks visible at keyframe {k} "
+                         f"(t = {keyframe_t_s[k]:.2f} s); lower it or raise room.wall_landmark_density")
+
+
+def check_visibility(config: SimulationConfig) -> None:
+    """Every keyframe of the scenario must see at least max_observations_per_frame landmarks."""
+    traj = build_trajectory(config.trajectory)
+    start = config.start_time_ns
+    timeline = make_timeline(config, start, start + int(round(traj.duration_s * 1e9)))
+    if len(timeline.keyframe_index) < 2:
+        raise ValueError("trajectory.max_duration_s", f"leaves fewer than 2 keyframes "
+                                                      f"(duration {traj.duration_s:.3f} s)")
+    t_kf = timeline.seconds(timeline.keyframe_t_ns)
+    R_WB, p_WB = traj.pose(t_kf)
+    room, landmarks = room_and_landmarks(config)
+    if not np.all(room.contains(p_WB, margin=config.camera.min_depth)):
+        raise ValueError("room.half_size", "is too small: the trajectory leaves the room")
+    camera = CameraModel.from_config(config.camera)
+    visible, _ = visible_landmarks(camera, R_WB, p_WB, landmarks, config.camera.min_depth,
+                                   config.camera.border_margin_px)
+    require_enough_visible(visible, config.camera.max_observations_per_frame, t_kf)
