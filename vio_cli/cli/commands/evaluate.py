@@ -1,0 +1,66 @@
+"""`vio evaluate ESTIMATE... GROUNDTRUTH`: accuracy against ground truth (ATE, RPE, relative error, NEES)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.config import load_config
+from vio_cli.evaluation import EvaluateConfig, evaluate_files
+from vio_cli.evaluation.config import ALIGNMENTS
+from vio_cli.evaluation.table import summary_tables
+from vio_cli.evaluation.writers import render_outputs, write_outputs
+
+
+def _segments(value: str | None) -> list[str]:
+    if value is None:
+        return []
+    try:
+        lengths = [float(x) for x in value.split(",") if x.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated lengths in metres, got {value!r}",
+                                 param_hint="--segments") from None
+    if not lengths or any(not x > 0 for x in lengths):
+        raise click.BadParameter("lengths must be positive metres, e.g. 10,40,90", param_hint="--segments")
+    return [f"relative_error.segment_lengths_m=[{','.join(repr(x) for x in lengths)}]"]
+
+
+@click.command("evaluate")
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="ESTIMATE... GROUNDTRUTH")
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("evaluation"),
+              show_default=True, help="Folder for metrics.json and the PNGs.")
+@click.option("--align", type=click.Choice(ALIGNMENTS), default=None,
+              help="Alignment before ATE/RPE (default from the config: posyaw).")
+@click.option("--segments", default=None, metavar="L1,L2,...",
+              help="Sub-trajectory lengths (m) of the relative error, e.g. 10,40,90 (default: 10..50% of the path).")
+@click.option("--labels", default=None, metavar="A,B,...", help="Names of the estimates in the table and plots.")
+@config_option
+@set_option
+def command(paths, outdir, align, segments, labels, config_path, overrides):
+    """Compare ESTIMATE(s) with GROUNDTRUTH (the last argument).
+
+    ESTIMATE: a TUM trajectory or a `vio optimize` output folder (trajectory.tum, and states.csv,
+    covariance.csv, timing.csv when present). GROUNDTRUTH: a EuRoC ASL folder, a EuRoC ground-truth
+    CSV or a TUM file. Writes OUTDIR/metrics.json and PNGs; prints a summary on stderr.
+    """
+    if len(paths) < 2:
+        raise click.UsageError("give at least one ESTIMATE and the GROUNDTRUTH")
+    estimates, groundtruth = list(paths[:-1]), paths[-1]
+    label_list = None
+    if labels is not None:
+        label_list = [s.strip() for s in labels.split(",")]
+        if len(label_list) != len(estimates) or not all(label_list):
+            raise click.BadParameter(f"expected {len(estimates)} non-empty labels, got {labels!r}",
+                                     param_hint="--labels")
+    extra = list(overrides) + ([f"align={align}"] if align else []) + _segments(segments)
+    options = load_config(EvaluateConfig, config_path, extra)
+    evaluation = evaluate_files(estimates, groundtruth, options, label_list)
+    files = render_outputs(evaluation, options.plots.enabled, options.plots.dpi, options.nees.tail_probability)
+    written = write_outputs(outdir, files)
+    for note in evaluation.metrics["notes"]:
+        console.print(f"[yellow]note:[/] {note}")
+    for table in summary_tables(evaluation.metrics):
+        console.print(table)
+    console.print(f"wrote {', '.join(p.name for p in written)} to {outdir}/")

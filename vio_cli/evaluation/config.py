@@ -1,0 +1,95 @@
+"""Options of `vio evaluate` (configs/evaluate.yaml spells every key out)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+ALIGNMENTS = ("posyaw", "se3", "sim3", "none")
+
+
+@dataclass(frozen=True)
+class AssociationConfig:
+    # interpolate: pair each pose with a ground-truth sample within max_diff_s, then interpolate
+    # the ground truth (lerp + slerp) at the estimate's exact time (evo's --sync_method
+    # interpolation). The default: keyframes rarely fall on ground-truth samples, and snapping to
+    # the nearest one (2.5 ms away at 200 Hz: 2.5 mm at 1 m/s) would inflate the NEES of the
+    # well-known first keyframes. nearest: snap to the closest sample (evo's default, nearest_time).
+    method: Literal["nearest", "interpolate"] = "interpolate"
+    max_diff_s: float = 0.01  # largest accepted time difference of a pair (seconds)
+
+    def validate(self) -> None:
+        if not self.max_diff_s > 0:
+            raise ValueError("max_diff_s", "must be a positive number of seconds")
+
+
+@dataclass(frozen=True)
+class RpeConfig:
+    # evo's default: consecutive poses (never empty, also for sparse keyframes); seconds and
+    # meters compare estimates of different rates
+    delta: float = 1.0
+    unit: Literal["frames", "seconds", "meters"] = "frames"
+    rel_tol: float = 0.1  # accepted relative deviation of a pair's spacing from delta (seconds, meters)
+    all_pairs: bool = False  # False: consecutive, non-overlapping pairs (evo's default)
+
+    def validate(self) -> None:
+        if not self.delta > 0:
+            raise ValueError("delta", "must be positive")
+        if self.unit == "frames" and float(self.delta) != int(self.delta):
+            raise ValueError("delta", "must be a whole number of frames when unit is frames")
+        if not 0 < self.rel_tol < 1:
+            raise ValueError("rel_tol", "must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class RelativeErrorConfig:
+    # sub-trajectory lengths in metres (e.g. the paper's Fig. 15: 10, 40, 90, 160, 250, 360);
+    # empty: segment_fractions of the ground truth's path length
+    segment_lengths_m: tuple[float, ...] = ()
+    segment_fractions: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5)
+    max_length_deviation: float = 0.2  # an end is accepted when its GT distance is within this * L of start + L
+    align: Literal["posyaw", "se3"] = "posyaw"  # how each sub-trajectory is aligned at its start
+
+    def validate(self) -> None:
+        if any(not x > 0 for x in self.segment_lengths_m):
+            raise ValueError("segment_lengths_m", "must be positive lengths in metres")
+        if not self.segment_lengths_m and not self.segment_fractions:
+            raise ValueError("segment_fractions", "must not be empty when segment_lengths_m is empty")
+        if any(not 0 < x <= 1 for x in self.segment_fractions):
+            raise ValueError("segment_fractions", "must be fractions in (0, 1]")
+        if not 0 < self.max_length_deviation < 1:
+            raise ValueError("max_length_deviation", "must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class NeesConfig:
+    # probability in each tail of the chi-square acceptance region (two-sided, [63] p. 235);
+    # 0.025 gives [5.08, 7.00] for 6 DoF and 50 runs, the paper's [5.0, 7.0]
+    tail_probability: float = 0.025
+    # none: errors of the estimate as given (it shares the ground truth's world frame, as a
+    # simulation run anchored at the true first pose); same: after the ATE alignment
+    align: Literal["none", "same"] = "none"
+
+    def validate(self) -> None:
+        if not 0 < self.tail_probability < 0.5:
+            raise ValueError("tail_probability", "must be in (0, 0.5)")
+
+
+@dataclass(frozen=True)
+class PlotConfig:
+    enabled: bool = True
+    dpi: int = 110
+
+    def validate(self) -> None:
+        if self.dpi < 20:
+            raise ValueError("dpi", "must be at least 20")
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    align: Literal["posyaw", "se3", "sim3", "none"] = "posyaw"
+    association: AssociationConfig = field(default_factory=AssociationConfig)
+    rpe: RpeConfig = field(default_factory=RpeConfig)
+    relative_error: RelativeErrorConfig = field(default_factory=RelativeErrorConfig)
+    nees: NeesConfig = field(default_factory=NeesConfig)
+    plots: PlotConfig = field(default_factory=PlotConfig)

@@ -1,0 +1,17 @@
+"""Summary statistics of an error sample (the keys every metric in metrics.json uses)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def summary(values: np.ndarray) -> dict:
+    """rmse, mean, median, quartiles, min, max, std and count; None for an empty sample."""
+    x = np.asarray(values, dtype=float).ravel()
+    if x.size == 0:
+        return {"num": 0, "rmse": None, "mean": None, "median": None, "q1": None, "q3": None,
+                "min": None, "max": None, "std": None}
+    q1, med, q3 = np.percentile(x, [25, 50, 75])
+    return {"num": int(x.size), "rmse": float(np.sqrt(np.mean(x * x))), "mean": float(np.mean(x)),
+            "median": float(med), "q1": float(q1), "q3": float(q3), "min": float(np.min(x)),
+            "max": float(np.max(x)), "std": float(np.std(x))}
