@@ -1,0 +1,114 @@
+"""`vio track` through the CLI: outputs, and bad input (missing/unreadable/wrong-size images)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from vio_cli.cli.main import cli
+from vio_cli.io.tracks import read_tracks
+
+N_FRAMES = 12
+
+
+@pytest.fixture
+def small_dataset(euroc_v1_01_static, tmp_path) -> Path:
+    """The first N_FRAMES frames of V1_01 (images, cam0 and imu0), copied to a scratch folder."""
+    src = euroc_v1_01_static / "mav0"
+    dst = tmp_path / "ds" / "mav0"
+    (dst / "cam0" / "data").mkdir(parents=True)
+    shutil.copytree(src / "imu0", dst / "imu0")
+    shutil.copy(src / "cam0" / "sensor.yaml", dst / "cam0" / "sensor.yaml")
+    lines = (src / "cam0" / "data.csv").read_text().splitlines()
+    (dst / "cam0" / "data.csv").write_text("\n".join(lines[: N_FRAMES + 1]) + "\n")
+    for line in lines[1: N_FRAMES + 1]:
+        name = line.split(",")[1].strip()
+        shutil.copy(src / "cam0" / "data" / name, dst / "cam0" / "data" / name)
+    return tmp_path / "ds"
+
+
+def _frame_names(ds: Path) -> list[str]:
+    return [l.split(",")[1].strip() for l in (ds / "mav0/cam0/data.csv").read_text().splitlines()[1:]]
+
+
+def _run(*args):
+    return CliRunner().invoke(cli, ["track", *map(str, args)])
+
+
+def test_track_writes_tracks_and_stats(small_dataset, tmp_path):
+    out = tmp_path / "out" / "tracks.csv"
+    res = _run(small_dataset, "-o", out, "--debug-images", tmp_path / "dbg", "--set", "keyframes.max_time_gap_s=0.2")
+    assert res.exit_code == 0, res.output
+    tracks = read_tracks(out)
+    stats = np.genfromtxt(out.with_name("frontend_stats.csv"), delimiter=",", names=True)
+    assert list(stats.dtype.names) == ["timestamp_ns", "tracked", "new", "rejected", "is_keyframe", "time_ms"]
+    assert len(stats) == N_FRAMES
+    kf_times = set(stats["timestamp_ns"][stats["is_keyframe"] == 1].astype(np.int64).tolist())
+    # max gap 0.2 s at 20 Hz: keyframes every 4 frames (0, 4, 8); rows only at keyframes
+    assert len(kf_times) == 3
+    assert set(np.unique(tracks.t_ns).tolist()) <= kf_times
+    assert len(np.unique(tracks.feature_id)) >= 100 and len(tracks) >= 300
+    assert len(list((tmp_path / "dbg").glob("*.png"))) == N_FRAMES
+
+
+def test_missing_image_listed_in_data_csv(small_dataset, tmp_path):
+    name = _frame_names(small_dataset)[5]
+    (small_dataset / "mav0/cam0/data" / name).unlink()
+    out = tmp_path / "tracks.csv"
+    res = _run(small_dataset, "-o", out)
+    assert res.exit_code == 2
+    msg = res.output.strip().splitlines()[-1]
+    assert msg.startswith("vio track: error:") and "data.csv:7:" in msg and name in msg and "does not exist" in msg
+    assert not out.exists() and not (tmp_path / "frontend_stats.csv").exists()
+    # skipping: a warning naming the image, and one frame fewer
+    res = _run(small_dataset, "-o", out, "--on-bad-image", "skip", "--set", "keyframes.max_time_gap_s=0.2")
+    assert res.exit_code == 0, res.output
+    assert name in res.output and "warning" in res.output
+    assert len((tmp_path / "frontend_stats.csv").read_text().splitlines()) == N_FRAMES  # header + 11
+
+
+def test_unreadable_image(small_dataset, tmp_path):
+    name = _frame_names(small_dataset)[3]
+    (small_dataset / "mav0/cam0/data" / name).write_bytes(b"\x89PNG\r\n\x1a\n this is not an image")
+    out = tmp_path / "tracks.csv"
+    res = _run(small_dataset, "-o", out)
+    assert res.exit_code == 2
+    msg = res.output.strip().splitlines()[-1]
+    assert name in msg and "cannot read or decode" in msg
+    assert not out.exists()
+    res = _run(small_dataset, "-o", out, "--set", "image.on_bad_image=skip", "--set", "keyframes.max_time_gap_s=0.2")
+    assert res.exit_code == 0, res.output
+    assert name in res.output
+    stats = np.genfromtxt(tmp_path / "frontend_stats.csv", delimiter=",", names=True)
+    assert len(stats) == N_FRAMES - 1 and stats["tracked"][3] >= 100  # tracking bridges the gap
+
+
+def test_image_of_wrong_size(small_dataset, tmp_path):
+    name = _frame_names(small_dataset)[2]
+    path = small_dataset / "mav0/cam0/data" / name
+    cv2.imwrite(str(path), cv2.resize(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE), (640, 480)))
+    out = tmp_path / "tracks.csv"
+    for policy in ("stop", "skip"):  # a calibration mismatch is never skipped
+        res = _run(small_dataset, "-o", out, "--on-bad-image", policy)
+        assert res.exit_code == 2
+        msg = res.output.strip().splitlines()[-1]
+        assert name in msg and "640x480" in msg and "752x480" in msg
+        assert not out.exists()
+
+
+def test_bad_dataset_and_config(tmp_path, small_dataset):
+    res = _run(tmp_path / "nowhere", "-o", tmp_path / "t.csv")
+    assert res.exit_code == 2 and "dataset folder not found" in res.output
+    res = _run(small_dataset, "-o", tmp_path / "t.csv", "--set", "detection.max_features=0")
+    assert res.exit_code == 2 and "detection.max_features" in res.output
+    res = _run(small_dataset, "-o", tmp_path / "t.csv", "--set", "outliers.method=eight-point")
+    assert res.exit_code == 2 and "outliers.method" in res.output
+    (small_dataset / "mav0/cam0/data.csv").write_text("#timestamp [ns],filename\n")
+    res = _run(small_dataset, "-o", tmp_path / "t.csv")
+    assert res.exit_code == 2 and "data.csv" in res.output and "no data rows" in res.output
+    assert not (tmp_path / "t.csv").exists()

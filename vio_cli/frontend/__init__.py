@@ -1,0 +1,1 @@
+"""Monocular front end: camera models, gyro-aided KLT tracking, outlier rejection, keyframes (`vio track`)."""

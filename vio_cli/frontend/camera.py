@@ -1,0 +1,141 @@
+"""Camera models of the front end: pinhole + radial-tangential (EuRoC) or + equidistant (TUM-VI fisheye).
+
+Only feature coordinates are undistorted, never whole images: the tracker works on the raw
+image (where the texture really is) and converts the few hundred tracked points to
+*undistorted pixels* -- the pixel coordinates an ideal pinhole camera with the same K would
+see -- which is the contract of tracks.csv (vio_cli/io/tracks.py) and what the back end's
+Cal3_S2 smart factors expect.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numba
+import numpy as np
+
+from vio_cli.io.euroc import CameraSensor
+
+# cv2.undistortPoints' fixed-point iteration leaves ~0.5 px in EuRoC's corners with its default 5
+# iterations and diverges in the periphery of wider, strongly distorted lenses (f = 315 px with
+# k1 = -0.28: 2 % of the image off by up to 5 px); it also costs ~10 us per iteration for 150
+# points. Radial-tangential points are therefore undistorted by Newton's method on the forward
+# model (compiled with numba), which converges to machine precision in a few steps everywhere.
+_NEWTON_STEPS = 20
+_FISHEYE_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _radtan_distort(x: float, y: float, k1: float, k2: float, p1: float, p2: float):
+    """OpenCV's radial-tangential model on a normalized point, with its 2x2 Jacobian."""
+    r2 = x * x + y * y
+    radial = 1.0 + k1 * r2 + k2 * r2 * r2
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    dradial = 2.0 * k1 + 4.0 * k2 * r2  # d radial / dx = dradial * x
+    j00 = radial + x * dradial * x + 2.0 * p1 * y + 6.0 * p2 * x
+    j01 = x * dradial * y + 2.0 * p1 * x + 2.0 * p2 * y
+    j10 = y * dradial * x + 2.0 * p1 * x + 2.0 * p2 * y
+    j11 = radial + y * dradial * y + 6.0 * p1 * y + 2.0 * p2 * x
+    return xd, yd, j00, j01, j10, j11
+
+
+@numba.njit(cache=True)
+def _radtan_distort_points(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
+    out = np.empty_like(xy)
+    for i in range(xy.shape[0]):
+        xd, yd, _, _, _, _ = _radtan_distort(xy[i, 0], xy[i, 1], d[0], d[1], d[2], d[3])
+        out[i, 0], out[i, 1] = xd, yd
+    return out
+
+
+@numba.njit(cache=True)
+def _radtan_undistort_points(xy_d: np.ndarray, d: np.ndarray, steps: int) -> np.ndarray:
+    """Newton's method on distort(x) = x_d, from x = x_d, per point until converged."""
+    out = np.empty_like(xy_d)
+    for i in range(xy_d.shape[0]):
+        tx, ty = xy_d[i, 0], xy_d[i, 1]
+        x, y = tx, ty
+        for _ in range(steps):
+            xd, yd, j00, j01, j10, j11 = _radtan_distort(x, y, d[0], d[1], d[2], d[3])
+            rx, ry = xd - tx, yd - ty
+            if abs(rx) < 1e-15 and abs(ry) < 1e-15:
+                break
+            det = j00 * j11 - j01 * j10
+            x -= (j11 * rx - j01 * ry) / det
+            y -= (j00 * ry - j10 * rx) / det
+        out[i, 0], out[i, 1] = x, y
+    return out
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Pinhole intrinsics K plus a distortion model, for one image resolution."""
+
+    K: np.ndarray  # 3x3
+    distortion_model: str  # "radial-tangential" | "equidistant" | "none"
+    distortion: np.ndarray  # (4,) k1 k2 p1 p2 (radtan) or k1 k2 k3 k4 (equidistant)
+    resolution: tuple[int, int]  # width, height
+
+    @classmethod
+    def from_sensor(cls, sensor: CameraSensor) -> "CameraModel":
+        return cls(K=sensor.K, distortion_model=sensor.distortion_model,
+                   distortion=np.asarray(sensor.distortion_coefficients, dtype=float),
+                   resolution=tuple(sensor.resolution))
+
+    @functools.cached_property
+    def K_inv(self) -> np.ndarray:
+        return np.linalg.inv(self.K)
+
+    def undistort(self, uv: np.ndarray) -> np.ndarray:
+        """Raw (distorted) pixels (N,2) -> undistorted pixels under the same K (N,2)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
+        if len(uv) == 0 or self.distortion_model == "none":
+            return uv.reshape(-1, 2).copy()
+        if self.distortion_model == "equidistant":
+            out = cv2.fisheye.undistortPoints(uv, self.K, self.distortion, P=self.K, criteria=_FISHEYE_CRITERIA)
+            return out.reshape(-1, 2)
+        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+        xy_d = (uv.reshape(-1, 2) - [cx, cy]) / [fx, fy]
+        xy = _radtan_undistort_points(np.ascontiguousarray(xy_d), self.distortion, _NEWTON_STEPS)
+        return xy * [fx, fy] + [cx, cy]
+
+    def distort(self, uv_undistorted: np.ndarray) -> np.ndarray:
+        """Undistorted pixels (N,2) -> raw pixels (N,2): where the point appears in the real image."""
+        uv = np.asarray(uv_undistorted, dtype=np.float64).reshape(-1, 2)
+        if len(uv) == 0 or self.distortion_model == "none":
+            return uv.copy()
+        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+        x = (uv[:, 0] - cx) / fx
+        y = (uv[:, 1] - cy) / fy
+        if self.distortion_model == "equidistant":
+            xd = cv2.fisheye.distortPoints(np.stack([x, y], 1).reshape(-1, 1, 2), np.eye(3), self.distortion)
+            xd = xd.reshape(-1, 2)
+            return np.stack([fx * xd[:, 0] + cx, fy * xd[:, 1] + cy], axis=1)
+        xd = _radtan_distort_points(np.stack([x, y], axis=1), self.distortion)
+        return xd * [fx, fy] + [cx, cy]
+
+    def bearings(self, uv_undistorted: np.ndarray) -> np.ndarray:
+        """Undistorted pixels (N,2) -> unit bearing vectors (N,3) in the camera frame."""
+        uv = np.asarray(uv_undistorted, dtype=np.float64).reshape(-1, 2)
+        f = np.column_stack([uv, np.ones(len(uv))]) @ self.K_inv.T
+        return f / np.linalg.norm(f, axis=1, keepdims=True)
+
+    def project(self, p_camera: np.ndarray) -> np.ndarray:
+        """Points in the camera frame (N,3), z > 0 -> undistorted pixels (N,2)."""
+        p = np.asarray(p_camera, dtype=np.float64).reshape(-1, 3)
+        h = p @ self.K.T
+        return h[:, :2] / h[:, 2:3]
+
+    def rotate_undistorted(self, uv_undistorted: np.ndarray, R_C1C2: np.ndarray) -> np.ndarray:
+        """Where points at infinity seen at `uv` in camera C1 appear in camera C2.
+
+        The infinite homography H = K R_C1C2^T K^-1 (a bearing f1 in C1 is R_C2C1 f1 in C2);
+        it is exact for distant points and the translation-free part of the motion otherwise.
+        """
+        uv = np.asarray(uv_undistorted, dtype=np.float64).reshape(-1, 2)
+        H = self.K @ R_C1C2.T @ self.K_inv
+        h = np.column_stack([uv, np.ones(len(uv))]) @ H.T
+        return h[:, :2] / h[:, 2:3]

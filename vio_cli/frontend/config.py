@@ -1,0 +1,145 @@
+"""Front-end configuration (configs/euroc.yaml spells every key out)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    detector: Literal["fast", "shi-tomasi"] = "fast"
+    max_features: int = 150
+    # the image is split into grid_cols x grid_rows cells, each holding at most
+    # ceil(max_features / cells) tracks, so that features spread over the whole image
+    grid_cols: int = 8
+    grid_rows: int = 5
+    min_distance_px: float = 15.0  # between a new feature and any other feature (full-resolution pixels)
+    border_px: int = 10  # no detections closer than this to the image border
+    fast_threshold: int = 15  # FAST intensity threshold (0-255)
+    shi_tomasi_quality: float = 0.01  # cv2.goodFeaturesToTrack qualityLevel
+    # detect (only in cells short of features) when fewer than this fraction of max_features are alive
+    replenish_below: float = 0.9
+
+    def validate(self) -> None:
+        if self.max_features < 1:
+            raise ValueError("max_features", "must be at least 1")
+        if self.grid_cols < 1 or self.grid_rows < 1:
+            raise ValueError("grid_cols", "grid_cols and grid_rows must be at least 1")
+        if self.min_distance_px < 0 or self.border_px < 0:
+            raise ValueError("min_distance_px", "min_distance_px and border_px must be >= 0")
+        if not 0 < self.replenish_below <= 1:
+            raise ValueError("replenish_below", "must be in (0, 1]")
+        if not 0 <= self.fast_threshold <= 255:
+            raise ValueError("fast_threshold", "must be in [0, 255]")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    # predict every feature from the gyroscope rotation between the frames (infinite homography)
+    use_gyro: bool = True
+    # gyroscope bias subtracted before integrating: static-start = the mean gyro over the first
+    # 2 s of imu0 if the sensor was still then (else gyro_bias); groundtruth = the dataset's
+    # ground-truth bias (a study mode); config = gyro_bias as given
+    gyro_bias_source: Literal["static-start", "groundtruth", "config"] = "static-start"
+    gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s
+    # KLT template: keyframe = match every frame against the last keyframe's image (no drift
+    # accumulates between keyframes; new features are then detected on keyframes only), previous =
+    # frame to frame
+    reference: Literal["keyframe", "previous"] = "keyframe"
+    # pyramidal KLT without a rotation prediction (first frame pairs, no IMU, use_gyro false) ...
+    win_size: int = 21
+    max_level: int = 3
+    # ... and with it: the prediction leaves only the translation-induced motion, so a small
+    # window suffices; it is also more accurate, because a translation-only KLT window is biased
+    # by the patch's perspective deformation in proportion to its size (rendered 10 s circle:
+    # 15x15 -> median 0.49 px, 4.0 % > 3 px; 7x7 -> 0.32 px, 1.6 %)
+    win_size_gyro: int = 7
+    max_level_gyro: int = 3
+    max_iterations: int = 20
+    epsilon: float = 0.03
+    min_eigen_threshold: float = 1e-4
+    # forward-backward check: track back to the previous frame, drop if it misses by more than this
+    forward_backward_px: float = 0.5
+
+    def validate(self) -> None:
+        for key in ("win_size", "win_size_gyro"):
+            if getattr(self, key) < 3 or getattr(self, key) % 2 == 0:
+                raise ValueError(key, "must be an odd integer >= 3")
+        for key in ("max_level", "max_level_gyro"):
+            if not 0 <= getattr(self, key) <= 8:
+                raise ValueError(key, "must be in [0, 8]")
+        if self.max_iterations < 1 or self.epsilon <= 0:
+            raise ValueError("max_iterations", "max_iterations and epsilon must be positive")
+        if self.forward_backward_px <= 0:
+            raise ValueError("forward_backward_px", "must be positive")
+
+
+@dataclass(frozen=True)
+class OutlierConfig:
+    # two-point: translation-only RANSAC given the gyro rotation (falls back to five-point
+    # for frames without IMU); five-point: cv2.findEssentialMat; none: keep all
+    method: Literal["two-point", "five-point", "none"] = "two-point"
+    threshold_px: float = 1.0  # distance to the epipolar line (undistorted pixels)
+    confidence: float = 0.999
+    max_iterations: int = 64  # two-point hypotheses, evaluated all at once
+    min_points: int = 8  # below this, no rejection
+
+    def validate(self) -> None:
+        if self.threshold_px <= 0:
+            raise ValueError("threshold_px", "must be positive")
+        if not 0 < self.confidence < 1:
+            raise ValueError("confidence", "must be in (0, 1)")
+        if self.max_iterations < 1:
+            raise ValueError("max_iterations", "must be at least 1")
+        if self.min_points < 5:
+            raise ValueError("min_points", "must be at least 5")
+
+
+@dataclass(frozen=True)
+class KeyframeConfig:
+    # a frame becomes a keyframe when any of these holds (the first frame always is):
+    min_parallax_px: float = 25.0  # median rotation-compensated displacement since the last keyframe
+    min_tracked_fraction: float = 0.6  # fraction of the last keyframe's tracks still alive drops below
+    max_time_gap_s: float = 3.0  # time since the last keyframe exceeds
+    min_time_gap_s: float = 0.0  # never two keyframes closer than this
+    # tracks.csv keeps tracks observed in at least this many keyframes (one view constrains nothing)
+    min_track_keyframes: int = 2
+
+    def validate(self) -> None:
+        if self.min_parallax_px <= 0:
+            raise ValueError("min_parallax_px", "must be positive")
+        if not 0 <= self.min_tracked_fraction <= 1:
+            raise ValueError("min_tracked_fraction", "must be in [0, 1]")
+        if self.max_time_gap_s <= 0 or self.min_time_gap_s < 0 or self.min_time_gap_s >= self.max_time_gap_s:
+            raise ValueError("max_time_gap_s", "needs 0 <= min_time_gap_s < max_time_gap_s")
+        if self.min_track_keyframes < 1:
+            raise ValueError("min_track_keyframes", "must be at least 1")
+
+
+@dataclass(frozen=True)
+class ImageConfig:
+    stride: int = 1  # use every stride-th frame of cam0/data.csv
+    downscale: int = 1  # track on images sub-sampled by this factor (1, 2 or 4); output stays full-resolution
+    clahe: bool = False  # contrast-limited histogram equalisation, for dark images
+    clahe_clip_limit: float = 3.0
+    clahe_tiles: int = 8
+    on_bad_image: Literal["stop", "skip"] = "stop"  # a missing/unreadable image: error, or warn and skip
+
+    def validate(self) -> None:
+        if self.stride < 1:
+            raise ValueError("stride", "must be at least 1")
+        if self.downscale not in (1, 2, 4):
+            raise ValueError("downscale", "must be 1, 2 or 4")
+        if self.clahe_clip_limit <= 0 or self.clahe_tiles < 1:
+            raise ValueError("clahe_clip_limit", "clahe_clip_limit and clahe_tiles must be positive")
+
+
+@dataclass(frozen=True)
+class FrontendConfig:
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    outliers: OutlierConfig = field(default_factory=OutlierConfig)
+    keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
+    image: ImageConfig = field(default_factory=ImageConfig)
+    opencv_threads: int = 1  # cv2.setNumThreads; 1 is fastest for a few hundred points (no thread overhead)

@@ -1,0 +1,109 @@
+"""cam0 images of an ASL folder: listing (data.csv), checking and decoding, with bad-image policy."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import cv2
+import numpy as np
+
+from vio_cli.io.errors import InputError
+from vio_cli.io.euroc import mav0, read_camera_frames
+
+Warn = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class FrameList:
+    t_ns: np.ndarray  # (F,) int64
+    paths: tuple[Path, ...]
+    data_csv: Path
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class Frame:
+    t_ns: int
+    image: np.ndarray  # uint8 grayscale, full resolution
+    decode_ms: float
+
+
+def _line_of(data_csv: Path, name: str) -> int | None:
+    for n, raw in enumerate(data_csv.read_text().splitlines(), start=1):
+        fields = [f.strip() for f in raw.split(",")]
+        if len(fields) == 2 and fields[1] == name:
+            return n
+    return None
+
+
+def list_frames(dataset: str | Path, stride: int = 1, on_bad_image: str = "stop", warn: Warn | None = None,
+                camera: str = "cam0") -> FrameList:
+    """Frames named in mav0/<camera>/data.csv (every stride-th), checking that each file exists.
+
+    A file that does not exist stops with an InputError naming data.csv's line and the file
+    (on_bad_image="stop") or is dropped with a warning ("skip").
+    """
+    frames = read_camera_frames(dataset, camera)
+    data_csv = mav0(dataset) / camera / "data.csv"
+    keep_t, keep_paths = [], []
+    for t, name in list(zip(frames.t_ns, frames.filenames))[::stride]:
+        path = frames.folder / name
+        if not path.is_file():
+            problem = f"image '{name}' listed here does not exist in {frames.folder}"
+            if on_bad_image == "stop":
+                raise InputError(data_csv, problem, line=_line_of(data_csv, name))
+            if warn is not None:
+                warn(f"{data_csv}: {problem}; skipping that frame")
+            continue
+        keep_t.append(int(t))
+        keep_paths.append(path)
+    if len(keep_t) < 2:
+        raise InputError(data_csv, f"fewer than 2 usable frames (found {len(keep_t)})")
+    return FrameList(t_ns=np.asarray(keep_t, dtype=np.int64), paths=tuple(keep_paths), data_csv=data_csv)
+
+
+def decode_image(path: Path) -> np.ndarray | None:
+    """The file as 8-bit grayscale, or None if it cannot be read or decoded."""
+    try:
+        raw = np.fromfile(path, dtype=np.uint8)
+    except OSError:
+        return None
+    if raw.size == 0:
+        return None
+    # libpng reports a broken file on stderr by itself; we report it (once, naming the file) instead
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        return cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+
+
+def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: str = "stop",
+                warn: Warn | None = None) -> Iterator[Frame]:
+    """Decode the listed frames; an unreadable image stops (InputError) or is skipped with a warning.
+
+    An image whose size differs from the calibration's resolution always stops: the intrinsics
+    would not apply to it (that is a wrong dataset, not a glitch).
+    """
+    width, height = resolution
+    for t, path in zip(frames.t_ns, frames.paths):
+        t0 = time.perf_counter()
+        image = decode_image(path)
+        decode_ms = (time.perf_counter() - t0) * 1e3
+        if image is None:
+            problem = "cannot read or decode the image (corrupt or not an image file)"
+            if on_bad_image == "stop":
+                raise InputError(path, problem)
+            if warn is not None:
+                warn(f"{path}: {problem}; skipping that frame")
+            continue
+        if image.shape != (height, width):
+            raise InputError(path, f"image is {image.shape[1]}x{image.shape[0]} but cam0/sensor.yaml says "
+                                   f"{width}x{height}")
+        yield Frame(t_ns=int(t), image=image, decode_ms=decode_ms)

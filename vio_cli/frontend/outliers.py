@@ -1,0 +1,82 @@
+"""Outlier rejection between consecutive frames: RANSAC on the epipolar constraint.
+
+two-point (default): with the rotation R_C1C2 known from the gyroscope, the epipolar
+constraint f2^T [t]x R_C2C1 f1 = 0 is linear in the translation t:
+    t . (g x f2) = 0,  g = R_C2C1 f1,
+so two correspondences fix t up to scale (t = a1 x a2 with a = g x f2). All hypotheses are
+scored at once in numpy, which is ~100x cheaper than the 5-point solver. five-point:
+cv2.findEssentialMat (Nister's solver in RANSAC), for frames without a gyro rotation.
+Residuals are distances to the epipolar line in undistorted pixels.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from vio_cli.frontend.config import OutlierConfig
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N,3) arrays (np.cross's axis handling costs more than the maths here)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+
+
+def epipolar_line_distance(t: np.ndarray, g: np.ndarray, f2: np.ndarray, a: np.ndarray | None = None) -> np.ndarray:
+    """Distances (H,N), in normalized image units, of f2 to the epipolar lines t_h x g_n in image 2.
+
+    t (H,3) translation hypotheses, g (N,3) rotated bearings of image 1, f2 (N,3) bearings of image 2.
+    Line l = t x g (= E f1); distance |l . x2| / |l_xy| with x2 = f2 / f2_z, and l . f2 = t . a with
+    a = g x f2 (pass it if already computed).
+    """
+    a = _cross(g, f2) if a is None else a
+    num = np.abs(t @ a.T) / np.abs(f2[:, 2])  # (H,N)
+    lx = np.outer(t[:, 1], g[:, 2]) - np.outer(t[:, 2], g[:, 1])
+    ly = np.outer(t[:, 2], g[:, 0]) - np.outer(t[:, 0], g[:, 2])
+    return num / np.maximum(np.sqrt(lx * lx + ly * ly), 1e-12)
+
+
+def two_point_ransac(f1: np.ndarray, f2: np.ndarray, R_C1C2: np.ndarray, focal_px: float,
+                     config: OutlierConfig, rng: np.random.Generator) -> np.ndarray:
+    """Inlier mask (N,) for bearings f1 (N,3) in C1, f2 (N,3) in C2, given the rotation R_C1C2."""
+    n = len(f1)
+    if n < config.min_points:
+        return np.ones(n, dtype=bool)
+    g = f1 @ R_C1C2  # rows: R_C2C1 f1 = R_C1C2^T f1
+    a = _cross(g, f2)
+    threshold = config.threshold_px / focal_px
+    # no parallax and no rotation error at all: every correspondence fits any t
+    if np.max(np.linalg.norm(a, axis=1)) < threshold:
+        return np.ones(n, dtype=bool)
+    i = rng.integers(0, n, config.max_iterations)
+    j = (i + rng.integers(1, n, config.max_iterations)) % n  # j != i
+    t = _cross(a[i], a[j])
+    norm = np.linalg.norm(t, axis=1)
+    t = t[norm > 1e-12] / norm[norm > 1e-12, None]
+    if len(t) == 0:
+        return np.ones(n, dtype=bool)
+    inliers = epipolar_line_distance(t, g, f2, a) < threshold
+    best = inliers[int(np.argmax(inliers.sum(axis=1)))]
+    # refine t on the inliers: the null vector of their stacked constraints a_n . t = 0
+    if best.sum() >= 3:
+        _, _, Vt = np.linalg.svd(a[best], full_matrices=False)
+        refined = epipolar_line_distance(Vt[-1][None], g, f2, a)[0] < threshold
+        if refined.sum() >= best.sum():
+            best = refined
+    return best
+
+
+def five_point_ransac(uv1: np.ndarray, uv2: np.ndarray, K: np.ndarray, config: OutlierConfig) -> np.ndarray:
+    """Inlier mask (N,) from cv2.findEssentialMat on undistorted pixels (N,2) of two frames."""
+    n = len(uv1)
+    if n < max(config.min_points, 5):
+        return np.ones(n, dtype=bool)
+    # without motion E is undefined (any skew E fits x2 = x1) and the solver returns noise
+    if np.median(np.linalg.norm(uv2 - uv1, axis=1)) < config.threshold_px:
+        return np.ones(n, dtype=bool)
+    E, mask = cv2.findEssentialMat(uv1.astype(np.float64), uv2.astype(np.float64), K, method=cv2.RANSAC,
+                                   prob=config.confidence, threshold=config.threshold_px)
+    if E is None or mask is None:
+        return np.ones(n, dtype=bool)
+    return mask.ravel().astype(bool)
