@@ -10,9 +10,16 @@ DATASET ?= sample_data
 OUT ?= results/$(notdir $(abspath $(DATASET)))
 DATA_ROOT ?= data
 RESULTS ?= results
-# extra arguments for `vio optimize` (e.g. OPTIMIZE_ARGS="--init static")
-OPTIMIZE_ARGS ?= --init groundtruth
+# first state of the back end: groundtruth (studies; the dataset has it) or static
+INIT ?= groundtruth
 PREINTEGRATE_BIAS ?= --bias-gyro 0,0,0 --bias-acc 0,0,0
+# USE_DATASET_TRACKS=1: take DATASET/tracks.csv (a simulated dataset's own) and skip the front end
+USE_DATASET_TRACKS ?= 0
+ifeq ($(USE_DATASET_TRACKS),1)
+TRACKS = $(DATASET)/tracks.csv
+else
+TRACKS = $(OUT)/tracks.csv
+endif
 
 .PHONY: help install test bench sample sample-data track preintegrate optimize evaluate sequences
 
@@ -24,6 +31,7 @@ help:
 	@echo "make sample-data   regenerate sample_data/ bit for bit with vio simulate"
 	@echo "make OUT=... DATASET=... track|preintegrate|optimize|evaluate   one stage (and what it needs)"
 	@echo "make -j2 sequences DATA_ROOT=... RESULTS=...   every sequence folder under DATA_ROOT, then vio report"
+	@echo "  (USE_DATASET_TRACKS=1: a simulated dataset's own tracks.csv instead of the front end; INIT=static)"
 
 install:
 	$(PYTHON) -m pip install --quiet --disable-pip-version-check -e '.[test]'
@@ -41,16 +49,16 @@ sample: install
 $(OUT)/tracks.csv: $(DATASET)/mav0/cam0/data.csv $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/data.csv $(CONFIGS)/euroc.yaml
 	$(VIO) track $(DATASET) -o $@ --config $(CONFIGS)/euroc.yaml
 
-$(OUT)/preintegrated.npz: $(OUT)/tracks.csv $(DATASET)/mav0/imu0/data.csv $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/imu.yaml
-	$(VIO) preintegrate $(DATASET) --keyframes $(OUT)/tracks.csv $(PREINTEGRATE_BIAS) -o $@ --config $(CONFIGS)/imu.yaml
+$(OUT)/preintegrated.npz: $(TRACKS) $(DATASET)/mav0/imu0/data.csv $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/imu.yaml
+	$(VIO) preintegrate $(DATASET) --keyframes $(TRACKS) $(PREINTEGRATE_BIAS) -o $@ --config $(CONFIGS)/imu.yaml
 
-$(OUT)/trajectory.tum: $(OUT)/preintegrated.npz $(OUT)/tracks.csv $(DATASET)/mav0/cam0/sensor.yaml $(CONFIGS)/optimize.yaml
-	$(VIO) optimize $(DATASET) --preintegrated $(OUT)/preintegrated.npz --tracks $(OUT)/tracks.csv -o $(OUT) $(OPTIMIZE_ARGS) --config $(CONFIGS)/optimize.yaml
+$(OUT)/trajectory.tum: $(OUT)/preintegrated.npz $(TRACKS) $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/optimize.yaml
+	$(VIO) optimize $(DATASET) --preintegrated $(OUT)/preintegrated.npz --tracks $(TRACKS) -o $(OUT) --init $(INIT) --config $(CONFIGS)/optimize.yaml
 
 $(OUT)/evaluation/metrics.json: $(OUT)/trajectory.tum $(DATASET)/mav0/state_groundtruth_estimate0/data.csv $(CONFIGS)/evaluate.yaml
 	$(VIO) evaluate $(OUT) $(DATASET) -o $(OUT)/evaluation --config $(CONFIGS)/evaluate.yaml
 
-track: $(OUT)/tracks.csv
+track: $(TRACKS)
 preintegrate: $(OUT)/preintegrated.npz
 optimize: $(OUT)/trajectory.tum
 evaluate: $(OUT)/evaluation/metrics.json

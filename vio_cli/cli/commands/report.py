@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from rich.markup import escape
 from rich.table import Table
 
 from vio_cli.cli.common import console
@@ -35,8 +36,8 @@ def command(results_dirs, lengths, out_prefix):
     atomic_write_text(prefix.with_suffix(".csv"), to_csv(header, rows))
     table = Table(title=f"vio report ({len(rows)} sequences)")
     for i, h in enumerate(header):
-        table.add_column(h, justify="left" if i == 0 else "right")
+        table.add_column(escape(h), justify="left" if i == 0 else "right")
     for r in rows:
-        table.add_row(*r)
+        table.add_row(*(escape(c) for c in r))
     console.print(table)
     console.print(f"written: {prefix.with_suffix('.md')}, {prefix.with_suffix('.csv')}")

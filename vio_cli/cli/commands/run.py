@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from rich.markup import escape
 from rich.table import Table
 
 from vio_cli.cli.common import console
@@ -47,9 +48,9 @@ def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tr
     table.add_column("stage")
     table.add_column("status")
     table.add_column("why")
-    table.add_column("time [s]", justify="right")
+    table.add_column(escape("time [s]"), justify="right")
     for o in result.outcomes:
-        table.add_row(o.name, o.status, o.reason, f"{o.seconds:.1f}" if o.status == "ran" else "")
+        table.add_row(o.name, o.status, escape(o.reason), f"{o.seconds:.1f}" if o.status == "ran" else "")
     console.print(table)
     if result.metrics:
         console.print(summary_table(result.metrics))
@@ -64,5 +65,5 @@ def summary_table(metrics: dict) -> Table:
     table.add_column("metric")
     table.add_column("value", justify="right")
     for name, value in accuracy_rows(metrics):
-        table.add_row(name, value)
+        table.add_row(escape(name), value)
     return table

@@ -1,0 +1,112 @@
+"""`vio run` on sample_data/: the README's main job, end to end, with an accuracy bound.
+
+The bound is set from measured values: the committed sample (15 s, 15.2 m, rendered at
+376x240) gives ATE (posyaw) 0.0371 m through track -> preintegrate -> optimize ->
+evaluate. The bound leaves 20 % for platform differences; a wrong noise model, a broken
+factor or a front-end regression moves the ATE far past it (see the tests below).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "sample_data"
+ATE_BOUND_M = 0.045  # measured 0.0371 m
+ROT_BOUND_DEG = 0.30  # measured 0.230 deg
+
+
+def vio(*args, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "vio_cli.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=REPO, **kw)
+
+
+@pytest.fixture(scope="module")
+def sample_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sample_run")
+    res = vio("run", SAMPLE, "-o", out, "--config", REPO / "configs" / "pipeline.yaml")
+    assert res.returncode == 0, res.stderr[-3000:]
+    return out
+
+
+def _metrics(out: Path) -> dict:
+    return json.loads((out / "evaluation" / "metrics.json").read_text())
+
+
+def test_sample_pipeline_accuracy_within_measured_bound(sample_run):
+    m = _metrics(sample_run)
+    assert m["alignment"] == "posyaw"
+    assert m["num_poses"] >= 25
+    assert 14.0 < m["path_length_m"] < 16.5
+    assert m["ate_trans_rmse_m"] < ATE_BOUND_M
+    assert m["ate_rot_rmse_deg"] < ROT_BOUND_DEG
+    # every stage's files are where the single commands put them
+    for name in ("tracks.csv", "frontend_stats.csv", "preintegrated.npz", "trajectory.tum", "states.csv",
+                 "covariance.csv", "timing.csv", "run.yaml"):
+        assert (sample_run / name).stat().st_size > 0, name
+
+
+def test_second_run_does_no_work_and_says_so(sample_run):
+    before = {p: p.stat().st_mtime_ns for p in sample_run.rglob("*") if p.is_file()}
+    res = vio("run", SAMPLE, "-o", sample_run, "--config", REPO / "configs" / "pipeline.yaml")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "nothing to do" in res.stderr
+    assert res.stderr.count("up to date, skipped") == 4
+    after = {p: p.stat().st_mtime_ns for p in sample_run.rglob("*") if p.is_file()}
+    assert after == before
+
+
+def test_broken_noise_model_is_caught_by_the_bound(tmp_path):
+    """An accelerometer noise density 100x too small (a units slip) makes the IMU factors overconfident.
+
+    Measured: ATE 0.155 m (4x the bound). (A gyro density 1000x too small makes the back end
+    stop with an indeterminate-system error instead, which a pipeline run reports as a failure.)
+    """
+    cfg = tmp_path / "configs"
+    cfg.mkdir()
+    for f in ("pipeline.yaml", "euroc.yaml", "optimize.yaml", "evaluate.yaml"):
+        (cfg / f).write_text((REPO / "configs" / f).read_text())
+    imu = (REPO / "configs" / "imu.yaml").read_text()
+    (cfg / "imu.yaml").write_text(imu.replace("acc_noise_density: null", "acc_noise_density: 1.9e-4"))
+    out = tmp_path / "out"
+    res = vio("run", SAMPLE, "-o", out, "--config", cfg / "pipeline.yaml", "--tracks")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert _metrics(out)["ate_trans_rmse_m"] > 2 * ATE_BOUND_M
+
+
+def _temp_leftovers(folder: Path) -> list[Path]:
+    # atomic_output's temporaries are hidden files named .<target>.<random><suffix>
+    return [p for p in folder.rglob(".*") if p.is_file() and p.parent.name != ".vio-run"]
+
+
+def test_interrupted_run_leaves_no_partial_file_and_resumes(sample_run, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vio_cli.cli", "run", str(SAMPLE), "-o", str(out), "--config",
+           str(REPO / "configs" / "pipeline.yaml")]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out / "tracks.csv").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    time.sleep(0.05)  # now inside a later stage (or done, on a fast machine)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode != 0:
+        assert proc.returncode == 130, err[-2000:]
+        assert "interrupted" in err
+    assert _temp_leftovers(out) == []
+    # every file present is complete: the stage outputs parse
+    if (out / "tracks.csv").exists():
+        assert (out / "tracks.csv").read_text().endswith("\n")
+    res = vio("run", SAMPLE, "-o", out, "--config", REPO / "configs" / "pipeline.yaml")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "track: up to date, skipped" in res.stderr
+    m, ref = _metrics(out), _metrics(sample_run)
+    assert m["ate_trans_rmse_m"] == pytest.approx(ref["ate_trans_rmse_m"], rel=1e-6)
