@@ -484,7 +484,7 @@ def test_config_file_problems(tmp_path):
     path.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError) as info:
         load_config(ImuConfig, path)
-    assert info.value.problem == "a config must be a YAML mapping"
+    assert info.value.problem == "expected a YAML mapping"
 
 
 def test_real_sensor_yaml_through_copied_folder(tmp_path, euroc_v1_02_imu):

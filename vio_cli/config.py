@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 import yaml
 
 from vio_cli.io.errors import InputError
+from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 
 T = TypeVar("T")
 
@@ -154,16 +155,7 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: typing.
     if path is not None:
         path = Path(path)
         source = str(path)
-        if not path.is_file():
-            raise ConfigError(path, "config file not found")
-        try:
-            doc = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            raise ConfigError(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
-                              line=None if mark is None else mark.line + 1) from None
-        if not isinstance(doc, dict):
-            raise ConfigError(path, "a config must be a YAML mapping")
+        doc = parse_yaml_mapping(read_input_text(path, "config file", ConfigError), path, ConfigError)
         # validate the file's own keys first so the error names the file
         _build(cls, merge_dicts(data, doc), source)
         data = merge_dicts(data, doc)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.io.errors import InputError
+from vio_cli.io.textfile import read_input_text
 
 
 def _data_lines(text: str, comment: str) -> tuple[list[str], list[int]]:
@@ -61,12 +62,7 @@ def read_numeric_table(path: str | Path, ncols: int, *, delimiter: str | None = 
     `header_prefix`: a first line starting with it (e.g. "timestamp_ns") is a header.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read: {exc}") from None
+    text = read_input_text(path)
     if header_prefix is not None:
         first = text.split("\n", 1)[0].strip()
         if first.startswith(header_prefix):

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from vio_cli.geometry.quaternion import quat_wxyz_to_rotation
 from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
+from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 
 
 @dataclass(frozen=True)
@@ -99,22 +99,11 @@ SENSOR_KEYS_IMU = ("gyroscope_noise_density", "gyroscope_random_walk", "accelero
 
 def load_sensor_yaml(path: str | Path) -> dict:
     """Parse a EuRoC sensor.yaml (OpenCV's '%YAML:1.0' directive is not valid for PyYAML)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read: {exc}") from None
+    text = read_input_text(path)
     # blank the directive rather than drop it, so YAML error line numbers match the file
     text = "\n".join("" if l.startswith("%YAML") else l for l in text.splitlines())
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
-                         line=None if mark is None else mark.line + 1) from None
-    if not isinstance(doc, dict):
+    doc = parse_yaml_mapping(text, path)
+    if not doc:
         raise InputError(path, "expected a YAML mapping")
     return doc
 
