@@ -1,0 +1,53 @@
+# Back end of `vio optimize` (paper Sec. IV, VI-D/E, VII). Every key, with its default.
+# Override on the command line: --set isam2.extra_iterations=9 --set vision.sigma_px=1.5
+# The IMU noise densities and gravity come from the --preintegrated .npz (the values
+# `vio preintegrate` used, from imu0/sensor.yaml and configs/imu.yaml).
+
+solver: isam2            # isam2 (one update per keyframe, full smoothing) | batch (Levenberg-Marquardt)
+imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
+init: groundtruth        # groundtruth (dataset's GT at the first keyframe) | static (still period at the start)
+integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
+
+prior:                   # first state; yaw and position are unobservable, only this prior fixes them
+  rotation_sigma: [0.001, 0.001, 0.001]   # rad, about the body axes
+  position_sigma: 0.001  # m
+  velocity_sigma: 0.01   # m/s
+  bias_gyro_sigma: 0.005 # rad/s
+  bias_acc_sigma: 0.1    # m/s^2
+
+vision:                  # SmartProjectionPoseFactorCal3_S2 per track, body_P_sensor = cam0 T_BS
+  sigma_px: 1.0
+  linearization_mode: JACOBIAN_SVD  # JACOBIAN_SVD (null space, App. D; needed by QR) | HESSIAN (Schur complement)
+  min_observations: 2
+  min_parallax_px: 5.0   # a track adds its factor once an observation is this far from its first (standstill)
+  max_track_gap: 5       # keyframes; a longer gap starts a new factor (no loop closures); 0 = never split
+  landmark_distance_threshold: 100.0        # m; farther triangulations are degenerate (zeroed)
+  dynamic_outlier_rejection_threshold: 8.0  # px; reprojection error above this rejects the point
+  retriangulation_threshold: 1.0e-05
+  rank_tolerance: 1.0
+  growth: replace        # replace (remove + re-add, faster) | affected-keys (ISAM2UpdateParams.newAffectedKeys)
+
+isam2:
+  relinearize_threshold: 0.01
+  relinearize_skip: 10   # check for relinearisation every 10th update (1: ~8x slower, same accuracy)
+  extra_iterations: 0    # further isam.update() calls per keyframe without new factors
+  factorization: QR      # QR (robust on real IMU noise levels) | CHOLESKY (needs well-conditioned problems)
+  wildfire_threshold: 0.01 # back-substitution stops where the solution changed less than this
+  partial_relinearization_check: false
+
+batch:
+  max_iterations: 100
+  relative_error_tol: 1.0e-06
+  reoptimize_every: 1    # re-solve while adding keyframes (warm start); >= 5 can stall LM on real IMU data
+
+static_init:             # --init static: window means must stay this close to the first keyframe's
+  window_s: 0.5
+  max_acc_mean_change: 0.15  # m/s^2
+  max_gyro_mean_change: 0.02 # rad/s
+  max_gyro_bias: 0.2     # rad/s
+  min_duration_s: 1.0
+
+limits:                  # beyond these the estimate is a numerical failure (exit 3)
+  max_gyro_bias: 0.5     # rad/s
+  max_acc_bias: 2.0      # m/s^2
+  max_speed: 50.0        # m/s

@@ -1,0 +1,156 @@
+"""`vio optimize` through the CLI: outputs and their formats, bad input (exit 2, one line, no
+output), numerical failure (exit 3), --init static on a still and on a moving start."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.initialisation import static_state
+from vio_cli.backend.outputs import OUTPUT_FILES
+from vio_cli.cli.main import cli
+from vio_cli.config import load_config
+from vio_cli.evaluation.readers import load_estimate
+from vio_cli.imu.noise import ImuNoise
+from vio_cli.imu.preintegrated import save_preintegrated
+from vio_cli.imu.preintegration import preintegrate_intervals
+from vio_cli.io.errors import InputError
+from vio_cli.io.euroc import read_groundtruth, read_groundtruth_csv, read_imu
+from vio_cli.io.tracks import read_tracks, write_tracks
+from vio_cli.io.tum import read_tum
+from vio_cli.simulation.config import SimulationConfig
+from vio_cli.simulation.dataset import simulate_dataset, write_dataset
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def sim_folder(tmp_path_factory):
+    """A 10 s simulated dataset (paper scenario) and its preintegrated intervals."""
+    root = tmp_path_factory.mktemp("sim")
+    cfg = SimulationConfig()
+    cfg = replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=10.0))
+    ds = simulate_dataset(cfg, 3)
+    data = write_dataset(ds, root / "data")
+    kt = ds.keyframe_t_ns
+    pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], np.zeros(3), np.zeros(3),
+                                 ImuNoise.from_sensor(ds.imu_sensor), np.array([0, 0, -9.81]))
+    save_preintegrated(root / "pre.npz", pre)
+    return data, root / "pre.npz", data / "tracks.csv"
+
+
+def run(*args):
+    return CliRunner().invoke(cli, ["optimize", *map(str, args)])
+
+
+def test_config_file_spells_out_the_defaults():
+    assert load_config(OptimizeConfig, REPO / "configs" / "optimize.yaml") == OptimizeConfig()
+
+
+def test_outputs_and_formats(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    out = tmp_path / "out"
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", out)
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    kt = read_tracks(tracks).keyframe_times_ns
+    tum = read_tum(out / "trajectory.tum")
+    np.testing.assert_allclose(tum.t_s, kt * 1e-9, atol=1e-6)
+    states = read_groundtruth_csv(out / "states.csv")
+    np.testing.assert_array_equal(states.t_ns, kt)
+    np.testing.assert_allclose(states.p, tum.p, atol=1e-8)
+    gt = read_groundtruth(data)
+    j = np.searchsorted(gt.t_ns, kt)
+    assert np.abs(states.p - gt.p[j]).max() < 0.1  # 10 m of flight
+    cov = np.loadtxt(out / "covariance.csv", delimiter=",", comments="#")
+    assert cov.shape == (len(kt), 37)
+    C = cov[:, 1:].reshape(-1, 6, 6)
+    np.testing.assert_allclose(C, np.transpose(C, (0, 2, 1)), atol=1e-12)
+    assert (out / "covariance.csv").read_text().startswith("# timestamp_ns, c00, c01")
+    timing = (out / "timing.csv").read_text().splitlines()
+    assert timing[0] == "keyframe,timestamp_ns,num_factors,update_ms" and len(timing) == len(kt) + 1
+    info = yaml.safe_load((out / "run.yaml").read_text())
+    assert info["config"]["solver"] == "isam2" and set(info["versions"]) == {"vio-cli", "gtsam", "numpy"}
+    assert len(info["inputs_sha256"]["tracks"]) == 64
+    # the evaluation stage reads the folder
+    est = load_estimate(out)
+    assert est.trajectory.num_poses == len(kt)
+
+
+def test_batch_and_gtsam_factor_from_the_cli(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", tmp_path / "b", "--solver", "batch",
+            "--imu-factor", "gtsam")
+    assert r.exit_code == 0, r.output
+    a = read_tum(tmp_path / "b" / "trajectory.tum")
+    assert len(a) == len(read_tracks(tracks).keyframe_times_ns)
+
+
+def test_missing_tracks_is_one_line_exit_2(sim_folder, tmp_path):
+    data, pre, _ = sim_folder
+    r = run(data, "--preintegrated", pre, "--tracks", tmp_path / "nope.csv", "-o", tmp_path / "o")
+    assert r.exit_code == 2
+    assert r.output.strip().count("\n") == 0 and "nope.csv: file not found" in r.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_track_off_the_keyframes_is_an_input_error(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    tr = read_tracks(tracks)
+    t = tr.t_ns.copy()
+    t[t == t.max()] += 1000  # the last keyframe moved by 1 us
+    write_tracks(tmp_path / "t.csv", replace(tr, t_ns=t))
+    r = run(data, "--preintegrated", pre, "--tracks", tmp_path / "t.csv", "-o", tmp_path / "o")
+    assert r.exit_code == 2 and "is not at a keyframe of the preintegrated intervals" in r.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_numerical_failure_is_exit_3(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", tmp_path / "o",
+            "--set", "limits.max_gyro_bias=0.0001")
+    assert r.exit_code == 3
+    last = r.output.strip().splitlines()[-1]
+    assert last.startswith("vio optimize: error: keyframe ") and "gyro bias ran away" in last
+    assert not (tmp_path / "o").exists()
+
+
+def test_moving_start_without_groundtruth_fails_clearly(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", tmp_path / "o", "--init", "static")
+    assert r.exit_code == 2
+    line = r.output.strip().splitlines()[-1]
+    assert "imu0/data.csv: --init static: the IMU is not still at the first keyframe" in line
+    assert "--init groundtruth" in line
+
+
+def test_static_init_on_real_still_imu(euroc_v1_01_static):
+    """V1_01 (standing MAV, rotors vibrating): roll/pitch put the mean accelerometer direction on
+    world up, the gyro bias is the mean rate (EuRoC's estimate for V1_01 is about
+    (-0.002, 0.021, 0.076) rad/s, |bg| = 0.079)."""
+    imu = read_imu(euroc_v1_01_static)
+    s = static_state(imu, int(imu.t_ns[0] + 1e9), OptimizeConfig().static_init)
+    assert (s.still_to_ns - s.still_from_ns) * 1e-9 > 4.0  # the first ~5 s are still
+    m = (imu.t_ns >= s.still_from_ns) & (imu.t_ns <= s.still_to_ns)
+    a = imu.acc[m].mean(axis=0)
+    np.testing.assert_allclose(s.R @ (a / np.linalg.norm(a)), [0, 0, 1], atol=1e-9)
+    np.testing.assert_allclose(s.bias_gyro, [-0.002, 0.021, 0.077], atol=2e-3)
+    np.testing.assert_array_equal(s.p, 0)
+    np.testing.assert_array_equal(s.v, 0)
+
+
+def test_static_init_rejects_moving_start_on_real_imu(euroc_v1_02_imu):
+    """V1_02: still for the first ~4 s, flying at 10 s."""
+    imu = read_imu(euroc_v1_02_imu)
+    gt = read_groundtruth(euroc_v1_02_imu)
+    s = static_state(imu, int(imu.t_ns[0]), OptimizeConfig().static_init)
+    # measured (-0.0020, 0.0192, 0.0774) vs the EuRoC estimate (-0.0022, 0.0207, 0.0758)
+    np.testing.assert_allclose(s.bias_gyro, gt.bg[0], atol=3e-3)
+    with pytest.raises(InputError, match="not still at the first keyframe"):
+        static_state(imu, int(imu.t_ns[0] + 10e9), OptimizeConfig().static_init)

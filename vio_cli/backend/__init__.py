@@ -1,0 +1,18 @@
+"""The back end of `vio optimize` (paper Sec. IV, VI-D/E, VII, App. D): MAP smoothing of all
+keyframe states x_i = [R_i, p_i, v_i, b_i] with iSAM2 or batch Levenberg-Marquardt.
+
+Modules: config (configs/optimize.yaml), factors (the GTSAM factors), initialisation (first
+state), smoother (the graph and the solvers), outputs (OUTDIR files), run (the one call the CLI
+makes), simulated (the same on an in-memory `vio simulate` dataset), errors (BackendError).
+
+Conventions (they trip users of these tools):
+* GTSAM's IMU covariances (PreintegrationParams) are continuous-time densities squared; GTSAM
+  discretises them internally (Cov / dt per sample), like our ImuNoise (eq. 31).
+* PreintegrationParams.MakeSharedU(g) is a z-up world, gravity (0, 0, -g): EuRoC's world.
+* The EuRoC ground truth (and every state here) is the body = IMU frame.
+* T_BS in a sensor.yaml is the sensor's pose in the body frame: cam0's T_BS is the smart
+  factors' body_P_sensor (T_BC).
+* gtsam.imuBias.ConstantBias vectors are [acc, gyro]; the paper and Preintegrated use gyro first.
+* Pose3 tangent and marginals are [rotation, translation] with the right perturbation (body frame).
+* The fixed-lag smoother of the issue (`--solver fixed-lag`) is not implemented.
+"""

@@ -1,0 +1,40 @@
+"""The back end on an in-memory simulated dataset (vio simulate's library API), for studies,
+benchmarks and tests: no files, the same code path as `vio optimize` after loading."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vio_cli.backend.initialisation import groundtruth_state
+from vio_cli.backend.smoother import BackendProblem, OptimizeResult
+from vio_cli.evaluation.absolute import absolute_trajectory_error
+from vio_cli.imu.noise import ImuNoise
+from vio_cli.imu.preintegration import preintegrate_intervals
+from vio_cli.io.tum import TumTrajectory
+from vio_cli.simulation.dataset import SimulatedDataset
+
+
+def problem_from_simulation(ds: SimulatedDataset, gravity: float = 9.81) -> BackendProblem:
+    """Preintegrate between the keyframes of `ds` with the first keyframe's true bias as the
+    linearisation point (constant: the factor corrects for later changes by eq. 44) and start
+    from the ground truth at the first keyframe (--init groundtruth)."""
+    kt, gt = ds.keyframe_t_ns, ds.groundtruth
+    noise = ImuNoise.from_sensor(ds.imu_sensor)
+    init = groundtruth_state(gt, int(kt[0]))
+    pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], init.bias_gyro, init.bias_acc, noise,
+                                 np.array([0.0, 0.0, -gravity]))
+    return BackendProblem(pre, ds.tracks, ds.camera_sensor, noise, init, imu=ds.imu)
+
+
+def accuracy(res: OptimizeResult, ds: SimulatedDataset) -> dict:
+    """Posyaw-aligned ATE (vio_cli.evaluation), final bias errors, distance travelled."""
+    gt = ds.groundtruth
+    ate = absolute_trajectory_error(TumTrajectory(res.t_ns * 1e-9, res.p, res.R),
+                                    TumTrajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
+    j = np.searchsorted(gt.t_ns, res.t_ns)
+    i0, i1 = int(j[0]), int(j[-1])
+    distance = float(np.linalg.norm(np.diff(gt.p[i0:i1 + 1], axis=0), axis=1).sum())
+    return {"trans_rmse_m": ate["trans_rmse_m"], "rot_rmse_deg": ate["rot_rmse_deg"],
+            "distance_m": distance, "trans_rmse_percent": 100 * ate["trans_rmse_m"] / distance,
+            "bias_gyro_error": float(np.linalg.norm(res.bias_gyro[-1] - gt.bg[i1])),
+            "bias_acc_error": float(np.linalg.norm(res.bias_acc[-1] - gt.ba[i1]))}
