@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vio_cli.imu.still import StaticInitConfig  # the still-period detection, shared with the front end
+
 
 @dataclass(frozen=True)
 class PriorConfig:
@@ -125,27 +127,6 @@ class BatchConfig:
     def validate(self) -> None:
         if self.max_iterations < 1 or self.reoptimize_every < 1:
             raise ValueError("max_iterations", "max_iterations and reoptimize_every must be >= 1")
-
-
-@dataclass(frozen=True)
-class StaticInitConfig:
-    """--init static: the still period around the first keyframe, detected from the IMU.
-
-    Rotor vibration makes the per-sample spread large even when the vehicle stands still
-    (EuRoC V1_01: accelerometer std up to 1.3 m/s^2 per 0.5 s), so stillness is judged on the
-    *means* of sliding windows: they must stay within these bounds of the first keyframe's window.
-    """
-
-    window_s: float = 0.5  # sliding window length (windows overlap by half)
-    max_acc_mean_change: float = 0.15  # m/s^2
-    max_gyro_mean_change: float = 0.02  # rad/s
-    max_gyro_bias: float = 0.2  # rad/s, a larger mean rate is rotation, not bias
-    min_duration_s: float = 1.0  # a still period shorter than this is not enough
-
-    def validate(self) -> None:
-        for k, v in self.__dict__.items():
-            if not v > 0:
-                raise ValueError(k, f"must be positive, got {v}")
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ class TrackingConfig:
     # predict every feature from the gyroscope rotation between the frames (infinite homography)
     use_gyro: bool = True
     # gyroscope bias subtracted before integrating: static-start = the mean gyro over the first
-    # 2 s of imu0 if the sensor was still then (else gyro_bias); groundtruth = the dataset's
+    # still period at the start of imu0 (vio_cli.imu.still; else gyro_bias); groundtruth = the dataset's
     # ground-truth bias (a study mode); config = gyro_bias as given
     gyro_bias_source: Literal["static-start", "groundtruth", "config"] = "static-start"
     gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s

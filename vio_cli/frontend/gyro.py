@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from vio_cli.geometry import so3
+from vio_cli.imu.still import StaticInitConfig, still_period
+from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import ImuSamples
 
 
@@ -51,20 +53,13 @@ def camera_rotations_between(R_WB: np.ndarray, R_BC: np.ndarray) -> np.ndarray:
     return R_BC.T @ R_B1B2 @ R_BC
 
 
-def static_gyro_bias(imu: ImuSamples, window_s: float = 2.0, max_gyro_spread: float = 0.01,
-                     max_acc_spread: float = 0.2) -> np.ndarray | None:
-    """Mean gyro over the first window_s seconds if the sensor was still then (else None).
-
-    "Still" must tolerate rotor vibration (EuRoC's standing MAV shows 0.08 rad/s of gyro
-    noise), so it is judged on the means of ten consecutive chunks of the window: they agree
-    within max_gyro_spread rad/s and max_acc_spread m/s^2 (std over chunks) when nothing moves.
-    """
-    k = imu.t_ns <= imu.t_ns[0] + int(window_s * 1e9) if len(imu) else np.zeros(0, bool)
-    n = int(k.sum()) // 10 * 10
-    if n < 20:
+def static_gyro_bias(imu: ImuSamples) -> np.ndarray | None:
+    """Mean gyro over the still period at the start of imu0 (vio_cli.imu.still, the detection
+    `vio optimize --init static` uses too), or None when the recording does not start still."""
+    if len(imu) < 2:
         return None
-    gyro_chunks = imu.gyro[:n].reshape(10, -1, 3).mean(axis=1)
-    acc_chunks = imu.acc[:n].reshape(10, -1, 3).mean(axis=1)
-    if np.any(gyro_chunks.std(axis=0) > max_gyro_spread) or np.any(acc_chunks.std(axis=0) > max_acc_spread):
+    try:
+        i0, i1 = still_period(imu, int(imu.t_ns[0]), StaticInitConfig())
+    except InputError:
         return None
-    return imu.gyro[:n].mean(axis=0)
+    return imu.gyro[i0:i1].mean(axis=0)
