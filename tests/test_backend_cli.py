@@ -16,6 +16,7 @@ from vio_cli.backend.initialisation import static_state
 from vio_cli.backend.outputs import OUTPUT_FILES
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
+from vio_cli.evaluation.absolute import absolute_trajectory_error
 from vio_cli.evaluation.readers import load_estimate
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegrated import save_preintegrated
@@ -23,7 +24,7 @@ from vio_cli.imu.preintegration import preintegrate_intervals
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import read_groundtruth, read_groundtruth_csv, read_imu
 from vio_cli.io.tracks import read_tracks, write_tracks
-from vio_cli.io.tum import read_tum
+from vio_cli.io.tum import TumTrajectory, read_tum
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset, write_dataset
 
@@ -90,6 +91,15 @@ def test_batch_and_gtsam_factor_from_the_cli(sim_folder, tmp_path):
     assert r.exit_code == 0, r.output
     a = read_tum(tmp_path / "b" / "trajectory.tum")
     assert len(a) == len(read_tracks(tracks).keyframe_times_ns)
+    # batch LM with GTSAM's ImuFactor and the default (iSAM2, our factor) solve the same problem
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", tmp_path / "i")
+    assert r.exit_code == 0, r.output
+    b = read_tum(tmp_path / "i" / "trajectory.tum")
+    np.testing.assert_array_equal(a.t_s, b.t_s)
+    assert np.abs(a.p - b.p).max() < 0.03  # measured 0.018 m over this 10 s run (zero-bias preintegration)
+    gt = read_groundtruth(data)
+    ate = absolute_trajectory_error(a, TumTrajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
+    assert ate["trans_rmse_m"] < 0.05
 
 
 def test_missing_tracks_is_one_line_exit_2(sim_folder, tmp_path):

@@ -21,7 +21,7 @@ import yaml
 
 from vio_cli.backend.smoother import OptimizeResult
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.io.atomic import atomic_write_text
+from vio_cli.io.atomic import ensure_output_dir, atomic_write_text
 from vio_cli.io.euroc import GroundTruth, format_groundtruth_csv
 from vio_cli.io.tum import format_tum
 
@@ -69,7 +69,7 @@ def format_timing_csv(res: OptimizeResult) -> str:
 def write_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict) -> list[Path]:
     """Write every output file; returns their paths. run_info goes into run.yaml."""
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    ensure_output_dir(outdir)
     texts = {
         "trajectory.tum": format_tum(res.t_ns * 1e-9, res.p, res.R),
         "states.csv": format_groundtruth_csv(result_as_groundtruth(res)),

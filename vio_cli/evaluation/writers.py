@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vio_cli.io.atomic import atomic_output
+from vio_cli.io.atomic import ensure_output_dir, atomic_output
 
 METRICS_FILE = "metrics.json"
 
@@ -58,7 +58,7 @@ def render_outputs(evaluation, plots: bool = True, dpi: int = 110, tail_probabil
 
 def write_outputs(outdir: str | Path, files: dict) -> list[Path]:
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    ensure_output_dir(outdir)
     written = []
     for name, data in files.items():
         with atomic_output(outdir / name) as tmp:

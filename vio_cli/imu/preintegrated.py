@@ -16,6 +16,8 @@ scripts ("vio-preintegrated/1"):
 
 from __future__ import annotations
 
+import zipfile
+import zlib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -59,9 +61,12 @@ class Preintegrated:
         return Preintegrated(**kw)
 
 
+# per-interval arrays: shape after the leading K
 _SHAPES = {"t_i_ns": (), "t_j_ns": (), "dt": (), "dR": (3, 3), "dv": (3,), "dp": (3,), "cov": (9, 9),
            "bias_gyro": (3,), "bias_acc": (3,), "dR_dbg": (3, 3), "dv_dbg": (3, 3), "dv_dba": (3, 3),
            "dp_dbg": (3, 3), "dp_dba": (3, 3), "num_samples": ()}
+# shared arrays: their full shape
+_SHARED_SHAPES = {"gravity": (3,), "noise": (4,)}
 
 
 def save_preintegrated(path: str | Path, pre: Preintegrated) -> None:
@@ -76,7 +81,7 @@ def load_preintegrated(path: str | Path) -> Preintegrated:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise InputError(path, f"not a readable .npz file: {exc}") from None
     fmt = str(data.get("format", ""))
     if fmt != FORMAT:
@@ -84,10 +89,30 @@ def load_preintegrated(path: str | Path) -> Preintegrated:
     missing = [f.name for f in fields(Preintegrated) if f.name not in data]
     if missing:
         raise InputError(path, f"missing array '{missing[0]}'")
+    for name in list(_SHAPES) + list(_SHARED_SHAPES):
+        if data[name].dtype.kind not in "fiu":
+            raise InputError(path, f"array '{name}' is not numeric (dtype {data[name].dtype})")
+    if data["dt"].ndim != 1:
+        raise InputError(path, f"array 'dt' must be one-dimensional, has shape {data['dt'].shape}")
     K = len(data["dt"])
-    for name, shape in _SHAPES.items():
-        if data[name].shape != (K,) + shape:
-            raise InputError(path, f"array '{name}' has shape {data[name].shape}, expected {(K,) + shape}")
+    expected = {name: (K,) + shape for name, shape in _SHAPES.items()} | _SHARED_SHAPES
+    for name, shape in expected.items():
+        if data[name].shape != shape:
+            raise InputError(path, f"array '{name}' has shape {data[name].shape}, expected {shape}")
         if not np.all(np.isfinite(data[name])):
             raise InputError(path, f"array '{name}' has NaN or infinite values")
+    if np.any(data["dt"] <= 0) or np.any(data["t_j_ns"] <= data["t_i_ns"]):
+        k = int(np.argmax((data["dt"] <= 0) | (data["t_j_ns"] <= data["t_i_ns"])))
+        raise InputError(path, f"interval {k} has no positive duration")
+    if np.any(data["noise"] <= 0):
+        raise InputError(path, f"array 'noise' must be positive densities, got {data['noise'].tolist()}")
+    dR = data["dR"]
+    orth = np.abs(dR @ np.swapaxes(dR, -1, -2) - np.eye(3)).max(axis=(1, 2)) if K else np.zeros(0)
+    if np.any(orth > 1e-6) or np.any(np.linalg.det(dR) < 0):
+        k = int(np.argmax((orth > 1e-6) | (np.linalg.det(dR) < 0)))
+        raise InputError(path, f"dR of interval {k} is not a rotation matrix")
+    cov = data["cov"]
+    if K and (np.abs(cov - np.swapaxes(cov, -1, -2)).max() > 1e-9 * max(1.0, np.abs(cov).max())
+              or np.any(np.linalg.eigvalsh(cov)[:, 0] < -1e-12 * np.abs(cov).max(axis=(1, 2)))):
+        raise InputError(path, "array 'cov' must hold symmetric positive semi-definite matrices")
     return Preintegrated(**{f.name: data[f.name] for f in fields(Preintegrated)})

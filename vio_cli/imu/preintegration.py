@@ -446,6 +446,8 @@ def keyframe_times_at_rate(imu: ImuSamples, rate_hz: float, start_ns: int | None
     if not rate_hz > 0 or not np.isfinite(rate_hz):
         raise ValueError(f"rate must be a positive number, got {rate_hz}")
     period = int(round(1e9 / rate_hz))
+    if period < 1:
+        raise ValueError(f"rate {rate_hz} Hz is above 1 GHz: keyframe times are integer nanoseconds")
     t0, t1 = int(imu.t_ns[0]), int(imu.t_ns[-1])
     if start_ns is not None:
         t0 = max(t0, int(start_ns))

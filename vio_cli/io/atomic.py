@@ -14,9 +14,21 @@ from typing import Iterator
 
 import numpy as np
 
+from vio_cli.io.errors import InputError
+
 # mkstemp creates files readable by the owner only; outputs get the usual permissions
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+
+
+def ensure_output_dir(folder: str | Path) -> Path:
+    """Create an output folder (and its parents); InputError naming it when that is impossible."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(folder, f"cannot create the output folder: {exc.strerror or exc}") from None
+    return folder
 
 
 @contextlib.contextmanager
@@ -27,8 +39,13 @@ def atomic_output(path: str | Path, suffix: str | None = None) -> Iterator[Path]
     the target is left untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp", dir=path.parent)
+    ensure_output_dir(path.parent)
+    if path.is_dir():
+        raise InputError(path, "output path is a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp", dir=path.parent)
+    except OSError as exc:
+        raise InputError(path, f"cannot write here: {exc.strerror or exc}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -219,10 +219,9 @@ def read_camera_sensor(dataset: str | Path, camera: str = "cam0") -> CameraSenso
 
 def read_camera_frames(dataset: str | Path, camera: str = "cam0") -> CameraFrames:
     path = mav0(dataset) / camera / "data.csv"
-    if not path.is_file():
-        raise InputError(path, "file not found")
+    text = read_input_text(path)
     t, names, lines = [], [], []
-    for n, raw in enumerate(path.read_text().splitlines(), start=1):
+    for n, raw in enumerate(text.splitlines(), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vio_cli.io.errors import InputError
+from vio_cli.io.textfile import read_input_text
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,11 @@ def _sequence_name(results_dir: Path, metrics_path: Path) -> str:
 
 def _estimates_of(doc: dict, path: Path) -> dict[str, dict]:
     if isinstance(doc.get("estimates"), dict) and doc["estimates"]:
-        return doc["estimates"]
+        ests = doc["estimates"]
+        bad = [k for k, m in ests.items() if not isinstance(m, dict)]
+        if bad:
+            raise InputError(path, f"estimates.{bad[0]} is not a JSON object")
+        return ests
     if "ate_trans_rmse_m" in doc:
         return {doc.get("label", "estimate"): doc}
     raise InputError(path, "not a metrics.json written by vio evaluate (no 'estimates' or 'ate_trans_rmse_m')")
@@ -49,9 +54,11 @@ def gather_metrics(results_dirs: list[Path]) -> list[ReportEntry]:
             raise InputError(rd, "no metrics.json below this folder (run vio evaluate or vio run first)")
         for path in found:
             try:
-                doc = json.loads(path.read_text())
+                doc = json.loads(read_input_text(path))
             except json.JSONDecodeError as exc:
                 raise InputError(path, f"invalid JSON: {exc.msg}", line=exc.lineno) from None
+            if not isinstance(doc, dict):
+                raise InputError(path, "expected a JSON object (a metrics.json written by vio evaluate)")
             ests = _estimates_of(doc, path)
             for label, m in ests.items():
                 method = rd.name if len(ests) == 1 else (f"{rd.name}/{label}" if len(results_dirs) > 1 else label)
@@ -97,8 +104,13 @@ def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[li
         row = [seq]
         for meth in methods:
             m = by_key.get((seq, meth))
-            for _, get in cols:
-                v = None if m is None else get(m)
+            for name, get in cols:
+                try:
+                    v = None if m is None else get(m)
+                except (AttributeError, TypeError, KeyError, IndexError):
+                    v = "malformed"
+                if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                    raise InputError(None, f"{seq} ({meth}): metrics.json value for '{name}' is not a number: {v!r}")
                 row.append("-" if v is None else f"{v:.4g}")
         rows.append(row)
     return header, rows

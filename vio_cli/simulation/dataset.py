@@ -27,7 +27,7 @@ import yaml
 
 from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.io.atomic import atomic_output, atomic_write_text
+from vio_cli.io.atomic import ensure_output_dir, atomic_output, atomic_write_text
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import (CameraSensor, GroundTruth, ImuSamples, ImuSensor, format_groundtruth_csv,
                               groundtruth_path, mav0, read_groundtruth, read_imu, read_imu_sensor)
@@ -293,7 +293,7 @@ def _staged_folder(out_dir: Path):
     if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "mav0").is_dir():
         raise InputError(out_dir, "output folder is not empty and holds no earlier dataset (mav0/); "
                                   "refusing to replace it")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    ensure_output_dir(out_dir.parent)
     stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         yield stage

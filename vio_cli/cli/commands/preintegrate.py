@@ -69,6 +69,11 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
     sensor = read_imu_sensor(dataset)
     noise = cfg.resolve(sensor)
     imu = read_imu(dataset)
+    if rate_hz is not None and len(imu) > 1:
+        imu_rate = (len(imu) - 1) / ((imu.t_ns[-1] - imu.t_ns[0]) * 1e-9)
+        if rate_hz > imu_rate:
+            raise click.BadParameter(f"{rate_hz:g} Hz is faster than the IMU ({imu_rate:.0f} Hz): keyframe "
+                                     f"intervals would hold no IMU sample", param_hint="--rate")
     gt = read_groundtruth(dataset) if bias_from_groundtruth else None
     if keyframes_path is not None:
         times, source = read_keyframe_times(keyframes_path), keyframes_path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
@@ -29,6 +30,8 @@ def command(results_dirs, lengths, out_prefix):
         lengths_m = [float(x) for x in lengths.split(",") if x.strip()]
     except ValueError:
         raise click.BadParameter(f"expected comma-separated numbers, got {lengths!r}", param_hint="--lengths")
+    if not all(math.isfinite(L) and L > 0 for L in lengths_m):
+        raise click.BadParameter(f"segment lengths must be positive metres, got {lengths!r}", param_hint="--lengths")
     entries = gather_metrics([Path(d) for d in results_dirs])
     header, rows = build_report(entries, lengths_m)
     prefix = Path(out_prefix) if out_prefix else Path(results_dirs[0]) / "report"

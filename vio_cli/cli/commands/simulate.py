@@ -9,7 +9,7 @@ import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from vio_cli.cli.common import config_option, console, set_option
-from vio_cli.config import load_config
+from vio_cli.config import ConfigError, load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
 
@@ -65,7 +65,11 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
             if source is None:
                 ds = simulate_dataset(config, run_seed, progress=progress)
             else:
-                ds = simulate_from_recording(source, config, run_seed, progress=progress)
+                try:
+                    ds = simulate_from_recording(source, config, run_seed, progress=progress)
+                except ValueError as exc:  # validate() style (key, problem): a config value that cannot work here
+                    key, problem = (exc.args + ("",))[:2] if len(exc.args) >= 2 else ("", str(exc))
+                    raise ConfigError(source, f"--from: key '{key}' {problem}") from None
             write_dataset(ds, target, progress=progress)
             if runs_task is not None:
                 bar.advance(runs_task)
