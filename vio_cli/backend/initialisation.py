@@ -13,7 +13,7 @@ import numpy as np
 
 from vio_cli.geometry import so3
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import GroundTruth, ImuSamples
+from vio_cli.io.euroc import GroundTruth, ImuSamples, interpolate_groundtruth
 from vio_cli.imu.still import StaticInitConfig, gravity_aligned_rotation, still_period
 
 
@@ -35,19 +35,8 @@ def groundtruth_state(gt: GroundTruth, t_ns: int, path: str | Path | None = None
     geodesic in rotation (R_a Exp(s Log(R_a^T R_b)))."""
     if len(gt) == 0 or t_ns < gt.t_ns[0] or t_ns > gt.t_ns[-1]:
         raise InputError(path, f"ground truth does not cover the first keyframe (t = {t_ns} ns)")
-    b = int(np.searchsorted(gt.t_ns, t_ns, side="left"))
-    if gt.t_ns[b] == t_ns:
-        a, s = b, 0.0
-    else:
-        a = b - 1
-        s = (t_ns - gt.t_ns[a]) / float(gt.t_ns[b] - gt.t_ns[a])
-    Rs = gt.R
-    R = Rs[a] @ so3.exp(s * so3.log(Rs[a].T @ Rs[b]))
-
-    def lerp(x):
-        return (1 - s) * x[a] + s * x[b]
-
-    return InitialState(int(t_ns), R, lerp(gt.p), lerp(gt.v), lerp(gt.bg), lerp(gt.ba), "groundtruth")
+    at = interpolate_groundtruth(gt, [t_ns])
+    return InitialState(int(t_ns), at.R[0], at.p[0], at.v[0], at.bg[0], at.ba[0], "groundtruth")
 
 
 def static_state(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | Path | None = None) -> InitialState:

@@ -8,6 +8,7 @@ import numpy as np
 from vio_cli.backend.initialisation import groundtruth_state
 from vio_cli.backend.smoother import BackendProblem, OptimizeResult
 from vio_cli.evaluation.absolute import absolute_trajectory_error
+from vio_cli.evaluation.relative import distances_travelled
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import preintegrate_intervals
 from vio_cli.io.tum import TumTrajectory
@@ -33,7 +34,7 @@ def accuracy(res: OptimizeResult, ds: SimulatedDataset) -> dict:
                                     TumTrajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
     j = np.searchsorted(gt.t_ns, res.t_ns)
     i0, i1 = int(j[0]), int(j[-1])
-    distance = float(np.linalg.norm(np.diff(gt.p[i0:i1 + 1], axis=0), axis=1).sum())
+    distance = float(distances_travelled(gt.p[i0:i1 + 1])[-1])
     return {"trans_rmse_m": ate["trans_rmse_m"], "rot_rmse_deg": ate["rot_rmse_deg"],
             "distance_m": distance, "trans_rmse_percent": 100 * ate["trans_rmse_m"] / distance,
             "bias_gyro_error": float(np.linalg.norm(res.bias_gyro[-1] - gt.bg[i1])),

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vio_cli.geometry.quaternion import quat_wxyz_to_rotation
+from vio_cli.geometry import so3
+from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz
 from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
 from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
@@ -91,6 +92,23 @@ class GroundTruth:
 
     def __len__(self) -> int:
         return len(self.t_ns)
+
+
+def interpolate_groundtruth(gt: GroundTruth, t_ns) -> GroundTruth:
+    """The ground truth at times t_ns (inside its span): position, velocity and biases linearly,
+    rotation along the geodesic R_a Exp(s Log(R_a^T R_b)) between the neighbouring samples."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    a = np.clip(np.searchsorted(gt.t_ns, t_ns, side="right") - 1, 0, len(gt) - 2)
+    # fractions from integer ns differences: float64 of absolute ns stamps would lose ~256 ns
+    s = ((t_ns - gt.t_ns[a]).astype(float) / (gt.t_ns[a + 1] - gt.t_ns[a]).astype(float))[:, None]
+    R = gt.R
+    R_t = R[a] @ so3.exp(s * so3.log(np.einsum("nji,njk->nik", R[a], R[a + 1])))
+
+    def lerp(x):
+        return x[a] * (1.0 - s) + x[a + 1] * s
+
+    return GroundTruth(t_ns=t_ns, p=lerp(gt.p), q_wxyz=rotation_to_quat_wxyz(R_t), v=lerp(gt.v),
+                       bg=lerp(gt.bg), ba=lerp(gt.ba))
 
 
 SENSOR_KEYS_IMU = ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density",

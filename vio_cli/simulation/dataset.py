@@ -29,7 +29,7 @@ from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 from vio_cli.io.atomic import ensure_output_dir, atomic_output, atomic_write_text
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import (CameraSensor, GroundTruth, ImuSamples, ImuSensor, format_groundtruth_csv,
+from vio_cli.io.euroc import (CameraSensor, GroundTruth, ImuSamples, ImuSensor, format_groundtruth_csv, interpolate_groundtruth,
                               groundtruth_path, mav0, read_groundtruth, read_imu, read_imu_sensor)
 from vio_cli.io.tracks import Tracks, format_tracks
 from vio_cli.simulation.config import SimulationConfig
@@ -141,15 +141,9 @@ def simulate_dataset(config: SimulationConfig, seed: int = 0, progress: Progress
 
 
 def interpolate_groundtruth_pose(gt: GroundTruth, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(R_WB, p_WB) at t_ns: positions linearly, rotations along the geodesic R_i Exp(a Log(R_i^T R_j))."""
-    t_ns = np.asarray(t_ns, dtype=np.int64)
-    i = np.clip(np.searchsorted(gt.t_ns, t_ns, side="right") - 1, 0, len(gt) - 2)
-    span = (gt.t_ns[i + 1] - gt.t_ns[i]).astype(float)
-    alpha = ((t_ns - gt.t_ns[i]).astype(float) / span)[:, None]
-    R = gt.R
-    p = gt.p[i] * (1.0 - alpha) + gt.p[i + 1] * alpha
-    R_rel = np.einsum("nji,njk->nik", R[i], R[i + 1])
-    return R[i] @ so3.exp(alpha * so3.log(R_rel)), p
+    """(R_WB, p_WB) at t_ns (vio_cli.io.euroc.interpolate_groundtruth)."""
+    at = interpolate_groundtruth(gt, t_ns)
+    return at.R, at.p
 
 
 def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed: int = 0,
