@@ -81,7 +81,7 @@ def test_output_path_below_a_file(sim_and_pre, tmp_path):
     blocker.write_text("x")
     res = CliRunner().invoke(cli, ["preintegrate", str(sim), "--rate", "4", "-o", str(blocker / "x.npz")])
     _one_line_error(res, "cannot create the output folder")
-    _one_line_error(_optimize(sim, pre, blocker / "out"), "cannot create the output folder")
+    _one_line_error(_optimize(sim, pre, blocker / "out"), "cannot create the output folder", "is not a folder")
     res = CliRunner().invoke(cli, ["simulate", "-o", str(blocker / "sim"), "--duration", "2"])
     _one_line_error(res, "cannot create the output folder")
 

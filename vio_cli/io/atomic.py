@@ -31,6 +31,20 @@ def ensure_output_dir(folder: str | Path) -> Path:
     return folder
 
 
+def check_output_dir(folder: str | Path) -> Path:
+    """InputError now if `folder` could not be created later (a file in the way), creating nothing:
+    lets a long computation fail before it starts rather than at the end."""
+    folder = Path(folder)
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(folder, f"cannot create the output folder: {probe} is not a folder")
+    if not os.access(probe, os.W_OK):
+        raise InputError(folder, f"cannot create the output folder: {probe} is not writable")
+    return folder
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto `path` on success.

@@ -14,7 +14,7 @@ from vio_cli.backend.outputs import write_outputs
 from vio_cli.backend.run import optimize_dataset
 from vio_cli.cli.common import config_option, console, set_option
 from vio_cli.config import load_config
-from vio_cli.io.atomic import ensure_output_dir
+from vio_cli.io.atomic import check_output_dir
 
 
 class _KeyframeBar:
@@ -64,7 +64,7 @@ def command(dataset, preintegrated, tracks, outdir, solver, imu_factor, init, co
     """
     extra = [f"{k}={v}" for k, v in (("solver", solver), ("imu_factor", imu_factor), ("init", init)) if v]
     cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra)
-    ensure_output_dir(outdir)  # fail before the optimisation, not after it
+    check_output_dir(outdir)  # fail before the optimisation, not after it
     bar = _KeyframeBar()
     try:
         res, run_info = optimize_dataset(dataset, preintegrated, tracks, cfg, bar.update)
