@@ -9,7 +9,6 @@ factor or a front-end regression moves the ATE far past it (see the tests below)
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

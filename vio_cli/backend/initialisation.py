@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from vio_cli.geometry import so3
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import GroundTruth, ImuSamples, interpolate_groundtruth
 from vio_cli.imu.still import StaticInitConfig, gravity_aligned_rotation, still_period

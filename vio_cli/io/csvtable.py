@@ -98,3 +98,14 @@ def read_numeric_table(path: str | Path, ncols: int, *, delimiter: str | None = 
             raise InputError(path, f"timestamp {first_col[k]} is not after the previous one ({first_col[k - 1]})",
                              line=int(numbers[k]))
     return first_col, rest, numbers
+
+
+def checked_unit_quaternions(q: np.ndarray, path: Path, lines: np.ndarray) -> np.ndarray:
+    """Quaternion rows normalised; InputError naming the line of the first one that is not unit
+    (norm off by more than 1e-3: a wrong column order or a truncated value, not round-off)."""
+    norm = np.linalg.norm(q, axis=1)
+    bad = np.abs(norm - 1.0) > 1e-3
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(path, f"quaternion is not unit (norm {norm[k]:.6f})", line=int(lines[k]))
+    return q / norm[:, None]

@@ -15,7 +15,7 @@ import numpy as np
 
 from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz
-from vio_cli.io.csvtable import read_numeric_table
+from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
 from vio_cli.io.errors import InputError
 from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 
@@ -267,13 +267,8 @@ GROUNDTRUTH_HEADER = ("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_R
 
 def read_groundtruth_csv(path: str | Path) -> GroundTruth:
     t, rest, lines = read_numeric_table(path, 17)
-    q = rest[:, 3:7]
-    norm = np.linalg.norm(q, axis=1)
-    bad = np.abs(norm - 1.0) > 1e-3
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise InputError(path, f"quaternion is not unit (norm {norm[k]:.6f})", line=int(lines[k]))
-    return GroundTruth(t_ns=t, p=rest[:, 0:3].copy(), q_wxyz=q / norm[:, None], v=rest[:, 7:10].copy(),
+    q = checked_unit_quaternions(rest[:, 3:7], Path(path), lines)
+    return GroundTruth(t_ns=t, p=rest[:, 0:3].copy(), q_wxyz=q, v=rest[:, 7:10].copy(),
                        bg=rest[:, 10:13].copy(), ba=rest[:, 13:16].copy())
 
 

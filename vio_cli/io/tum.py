@@ -9,8 +9,7 @@ import numpy as np
 
 from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz, wxyz_to_xyzw, xyzw_to_wxyz
 from vio_cli.io.atomic import atomic_write_text
-from vio_cli.io.csvtable import read_numeric_table
-from vio_cli.io.errors import InputError
+from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
 
 
 @dataclass(frozen=True)
@@ -28,14 +27,9 @@ class TumTrajectory:
 def read_tum(path: str | Path) -> TumTrajectory:
     path = Path(path)
     t, rest, lines = read_numeric_table(path, 8, delimiter=None, int_first=False)
-    q_xyzw = rest[:, 3:7]
-    norm = np.linalg.norm(q_xyzw, axis=1)
-    bad = np.abs(norm - 1.0) > 1e-3
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise InputError(path, f"quaternion is not unit (norm {norm[k]:.6f})", line=int(lines[k]))
+    q_xyzw = checked_unit_quaternions(rest[:, 3:7], path, lines)
     return TumTrajectory(t_s=t.astype(float), p=rest[:, 0:3].copy(),
-                         R=quat_wxyz_to_rotation(xyzw_to_wxyz(q_xyzw / norm[:, None])))
+                         R=quat_wxyz_to_rotation(xyzw_to_wxyz(q_xyzw)))
 
 
 def format_tum(t_s: np.ndarray, p: np.ndarray, R: np.ndarray) -> str:

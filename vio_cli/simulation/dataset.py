@@ -25,7 +25,6 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 from vio_cli.io.atomic import ensure_output_dir, atomic_output, atomic_write_text
 from vio_cli.io.errors import InputError

@@ -170,7 +170,7 @@ class Renderer:
         ray reaches its bound at t_i = (bound_i - o_i) / d_i; it leaves through the nearest one.
         """
         R_WC, p_WC = _split_pose(T_WC)
-        room, atlas, texel = self.scene.room, self.atlas, self.scene.texel_size
+        room, texel = self.scene.room, self.scene.texel_size
         # d_W = R_WC d_C written out elementwise (no BLAS kernel, so the bits do not depend on the CPU's one)
         R = R_WC.astype(np.float32)
         x, y = self.rays_C32[:, 0], self.rays_C32[:, 1]
