@@ -6,14 +6,16 @@ observations per keyframe, 1 px noise), --init groundtruth, per seed: posyaw-ali
 (vio_cli.evaluation), rotation RMSE, final gyro / accel bias errors, for iSAM2 (default config)
 and batch LM; target: position RMSE <= 0.1 % of the distance, iSAM2 within 10 % of batch.
 
-The simulator's feature ids are landmark ids, so a landmark seen again a lap later continues
-"its track": by default (vision.max_track_gap = 5) such a re-observation starts a new factor
-(odometry, constant-time updates); --loop-closures (max_track_gap = 0) keeps one factor per
-landmark, which closes loops (far more accurate, update time growing with the trajectory); it
-also checks relinearisation at every update (relinearize_skip = 1): with loop closures, skip 10
-can leave iSAM2 in a wrong minimum (seen on V1_02).
+The simulator's tracker keeps a landmark while it stays in view and fills free slots with the
+newly visible landmarks farthest from the tracked ones (camera.new_feature_selection = spread);
+--random-features fills them uniformly instead (shorter tracks: the "naive track handling" of the
+issue's prototype). Its feature ids are landmark ids, so a landmark seen again a lap later could
+continue "its track": by default (vision.max_track_gap = 5) such a re-observation starts a new
+factor (odometry, constant-time updates); --local-map uses configs/optimize_local_map.yaml
+(one factor per landmark over its last 50 keyframes: each lap tied to the previous one; update
+time grows), on the simulated IMU with HESSIAN + CHOLESKY (same estimate, 8x faster than QR).
 
-Run: python benchmarks/study_accuracy.py [--seeds 0 1 2 3 4] [--no-batch] [--loop-closures]
+Run: python benchmarks/study_accuracy.py [--seeds 0 1 2 3 4] [--no-batch] [--local-map] [--random-features]
      python benchmarks/study_accuracy.py --real ../shared/data/euroc_v1_02_imu
 """
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,6 +35,8 @@ from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording
 
 COMMAND = "python benchmarks/study_accuracy.py"
+LOCAL_MAP = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
+SIMULATED_IMU_SPEEDUP = ["vision.linearization_mode=HESSIAN", "isam2.factorization=CHOLESKY"]
 
 
 def row(label: str, a: dict, seconds: float) -> str:
@@ -48,20 +53,25 @@ def run(problem, ds, cfg):
     return res, accuracy(res, ds), time.perf_counter() - t0
 
 
-def paper_scenario(seeds, batch: bool, loop_closures: bool) -> None:
-    sets = ["vision.max_track_gap=0", "isam2.relinearize_skip=1"] if loop_closures else []
-    cfg = load_config(OptimizeConfig, None, sets)
-    print(f"paper scenario, --init groundtruth, config defaults{' + ' + ' '.join(sets) if sets else ''}")
-    print(HEADER)
+def paper_scenario(seeds, batch: bool, local_map: bool, random_features: bool) -> None:
+    path = LOCAL_MAP if local_map else None
+    sets = SIMULATED_IMU_SPEEDUP if local_map else []
+    cfg = load_config(OptimizeConfig, path, sets)
+    sim = load_config(SimulationConfig, None, ["camera.new_feature_selection=random"] if random_features else [])
+    print(f"paper scenario (new features: {sim.camera.new_feature_selection}), --init groundtruth, "
+          f"config {path.name if path else 'defaults'}{' + ' + ' '.join(sets) if sets else ''}")
+    print(HEADER + f" {'median ms':>9s} {'ms 50-100':>9s} {'ms last50':>9s}")
     isam, bat = [], []
     for seed in seeds:
-        ds = simulate_dataset(SimulationConfig(), seed)
+        ds = simulate_dataset(sim, seed)
         problem = problem_from_simulation(ds)
-        _, a, sec = run(problem, ds, cfg)
+        res, a, sec = run(problem, ds, cfg)
         isam.append(a)
-        print(row(f"seed {seed} iSAM2", a, sec), flush=True)
+        ms = res.timing_update_ms
+        print(row(f"seed {seed} iSAM2", a, sec) + f" {np.median(ms):9.2f} {np.median(ms[50:100]):9.2f} "
+              f"{np.median(ms[-50:]):9.2f}", flush=True)
         if batch:
-            _, b, sec = run(problem, ds, load_config(OptimizeConfig, None, sets + ["solver=batch"]))
+            _, b, sec = run(problem, ds, load_config(OptimizeConfig, path, sets + ["solver=batch"]))
             bat.append(b)
             print(row(f"seed {seed} batch LM", b, sec), flush=True)
     mean = lambda rows, k: float(np.mean([r[k] for r in rows]))  # noqa: E731
@@ -81,10 +91,9 @@ def real_imu(dataset: str) -> None:
     ds = simulate_from_recording(dataset, SimulationConfig(), 0)
     problem = problem_from_simulation(ds)
     print(HEADER)
-    loops = ["vision.max_track_gap=0", "isam2.relinearize_skip=1"]
-    for label, sets in (("iSAM2 defaults (odometry)", []), ("batch LM defaults", ["solver=batch"]),
-                        ("iSAM2 loop closures", loops), ("batch LM loop closures", loops + ["solver=batch"])):
-        res, a, sec = run(problem, ds, load_config(OptimizeConfig, None, sets))
+    for label, path, sets in (("iSAM2 defaults (odometry)", None, []), ("batch LM defaults", None, ["solver=batch"]),
+                              ("iSAM2 local map", LOCAL_MAP, []), ("batch LM local map", LOCAL_MAP, ["solver=batch"])):
+        res, a, sec = run(problem, ds, load_config(OptimizeConfig, path, sets))
         print(row(label, a, sec), flush=True)
         gt = ds.groundtruth
         j = np.searchsorted(gt.t_ns, res.t_ns)
@@ -98,13 +107,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--no-batch", action="store_true")
-    ap.add_argument("--loop-closures", action="store_true")
+    ap.add_argument("--local-map", action="store_true", help="configs/optimize_local_map.yaml")
+    ap.add_argument("--random-features", action="store_true", help="camera.new_feature_selection = random")
     ap.add_argument("--real", metavar="DATASET", help="EuRoC folder with imu0 and ground truth (item 3)")
     args = ap.parse_args()
     if args.real:
         real_imu(args.real)
     else:
-        paper_scenario(args.seeds, not args.no_batch, args.loop_closures)
+        paper_scenario(args.seeds, not args.no_batch, args.local_map, args.random_features)
     print(f"run: {COMMAND}")
 
 

@@ -4,6 +4,7 @@
 # `vio preintegrate` used, from imu0/sensor.yaml and configs/imu.yaml).
 
 solver: isam2            # isam2 (one update per keyframe, full smoothing) | batch (Levenberg-Marquardt)
+                         # | fixed-lag (iSAM2 over the last fixed_lag.lag_s seconds, older keyframes marginalised)
 imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
 init: groundtruth        # groundtruth (dataset's GT at the first keyframe) | static (still period at the start)
 integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
@@ -40,6 +41,14 @@ batch:
   relative_error_tol: 1.0e-06
   reoptimize_every: 1    # re-solve while adding keyframes (warm start); >= 5 can stall LM on real IMU data
 
+fixed_lag:                # solver fixed-lag only: gtsam.IncrementalFixedLagSmoother, its iSAM2 set by isam2: above
+  lag_s: 5.0             # s; keyframes older than newest - lag_s are marginalised; trajectory.tum and
+                         # states.csv then hold each keyframe's estimate at the last update it was in
+                         # the window, covariance_smoothed.csv its marginal. Keep it above the longest feature gap
+                         # (a window without vision factors lets the estimate drift off)
+  leaving_observations: marginalise  # a vision factor on a leaving keyframe: marginalise (with it, the
+                         # track restarts) | drop (rebuild without it, Kimera-VIO; drifts by metres)
+
 static_init:             # --init static: window means must stay this close to the first keyframe's
   window_s: 0.5
   max_acc_mean_change: 0.15  # m/s^2
@@ -51,3 +60,6 @@ limits:                  # beyond these the estimate is a numerical failure (exi
   max_gyro_bias: 0.5     # rad/s
   max_acc_bias: 2.0      # m/s^2
   max_speed: 50.0        # m/s
+
+output:
+  smoothed_covariance: true  # also covariance_smoothed.csv (final smoothed marginals; covariance.csv: when newest)

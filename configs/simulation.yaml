@@ -60,6 +60,7 @@ camera:
   keyframe_rate_hz: 2.5          # tracks.csv (the paper's 2.5 Hz); rate_hz must be a multiple
   time_offset_imu_periods: 0.37  # camera clock offset (fraction of an IMU period): keyframes between IMU samples
   max_observations_per_frame: 50
+  new_feature_selection: spread  # spread (farthest from the tracked ones: long tracks) | random
   pixel_noise_sigma: 1.0         # px, isotropic Gaussian
   pixel_noise: true
   min_depth: 0.2                 # m

@@ -95,6 +95,7 @@ config:
     keyframe_rate_hz: 2.5
     time_offset_imu_periods: 0.37
     max_observations_per_frame: 50
+    new_feature_selection: spread
     pixel_noise_sigma: 1.0
     pixel_noise: true
     min_depth: 0.2

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.initialisation import static_state
-from vio_cli.backend.outputs import OUTPUT_FILES
+from vio_cli.backend.outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_outputs
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.evaluation.absolute import absolute_trajectory_error
@@ -59,7 +59,7 @@ def test_outputs_and_formats(sim_folder, tmp_path):
     out = tmp_path / "out"
     r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", out)
     assert r.exit_code == 0, r.output
-    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES + (SMOOTHED_COVARIANCE_FILE,))
     kt = read_tracks(tracks).keyframe_times_ns
     tum = read_tum(out / "trajectory.tum")
     np.testing.assert_allclose(tum.t_s, kt * 1e-9, atol=1e-6)
@@ -74,6 +74,17 @@ def test_outputs_and_formats(sim_folder, tmp_path):
     C = cov[:, 1:].reshape(-1, 6, 6)
     np.testing.assert_allclose(C, np.transpose(C, (0, 2, 1)), atol=1e-12)
     assert (out / "covariance.csv").read_text().startswith("# timestamp_ns, c00, c01")
+    # covariance.csv: each keyframe's marginal when it was the newest; covariance_smoothed.csv: the final
+    # marginals, which know every later measurement: never larger, equal at the last keyframe
+    C_s = np.loadtxt(out / SMOOTHED_COVARIANCE_FILE, delimiter=",", comments="#")[:, 1:].reshape(-1, 6, 6)
+    assert np.all(np.linalg.eigvalsh(C - C_s) > -1e-9 * np.trace(C, axis1=1, axis2=2)[:, None])
+    ratio = np.trace(C[:-1], axis1=1, axis2=2) / np.trace(C_s[:-1], axis1=1, axis2=2)
+    assert np.median(ratio) > 1.03  # measured 1.09 at mid-run (the drift from the start dominates both)
+    np.testing.assert_allclose(C[-1], C_s[-1], rtol=1e-6, atol=1e-12)
+    newest = read_tum(out / "trajectory_newest.tum")
+    np.testing.assert_allclose(newest.t_s, tum.t_s)
+    np.testing.assert_allclose(newest.p[-1], tum.p[-1], atol=1e-9)  # the newest is the final one at the end
+    assert np.abs(newest.p - tum.p).max() > 1e-4  # earlier ones moved when later keyframes came in
     timing = (out / "timing.csv").read_text().splitlines()
     assert timing[0] == "keyframe,timestamp_ns,num_factors,update_ms" and len(timing) == len(kt) + 1
     info = yaml.safe_load((out / "run.yaml").read_text())
@@ -82,6 +93,31 @@ def test_outputs_and_formats(sim_folder, tmp_path):
     # the evaluation stage reads the folder
     est = load_estimate(out)
     assert est.trajectory.num_poses == len(kt)
+
+
+def test_outputs_replace_all_or_nothing(sim_folder, tmp_path):
+    """A failure while writing leaves every earlier output as it was (no mix of old and new files, no
+    temporary files); output.smoothed_covariance = false leaves no stale covariance_smoothed.csv."""
+    data, pre, tracks = sim_folder
+    out = tmp_path / "out"
+    assert run(data, "--preintegrated", pre, "--tracks", tracks, "-o", out).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", out, "--set", "output.smoothed_covariance=false",
+            "--set", "vision.sigma_px=2")
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    assert (out / "trajectory.tum").read_bytes() != before["trajectory.tum"]
+    # a failure at the last file: nothing renamed, nothing left behind
+    now = {p.name: p.read_bytes() for p in out.iterdir()}
+    (out / "run.yaml").unlink()
+    (out / "run.yaml").mkdir()  # the last file cannot be written
+    from vio_cli.backend.run import optimize_dataset
+    res, info = optimize_dataset(data, pre, tracks, OptimizeConfig())
+    with pytest.raises(InputError, match="run.yaml"):
+        write_outputs(out, res, info)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == {k: v for k, v in now.items()
+                                                                             if k != "run.yaml"}
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)  # no temporary files
 
 
 def test_batch_and_gtsam_factor_from_the_cli(sim_folder, tmp_path):

@@ -7,6 +7,7 @@ measured values on 30 s runs (see each test)."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import re
 
@@ -21,6 +22,8 @@ from vio_cli.config import load_config
 from vio_cli.io.tracks import Tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
+
+LOCAL_MAP_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
 
 
 def simulated_problem(duration_s: float, seed: int = 0):
@@ -46,16 +49,16 @@ def run30():
 
 
 def test_isam2_accuracy_on_short_paper_scenario(run30):
-    """30 s (30 m, 75 keyframes), seed 0. Measured: ATE 0.072 m (0.24 % of the distance; batch LM
-    0.072 m), rotation 0.43 deg, final bias errors 2.7e-3 rad/s and 4.6e-2 m/s^2. Bounds ~1.5x."""
+    """30 s (30 m, 75 keyframes), seed 0. Measured: ATE 0.096 m (0.32 % of the distance), rotation
+    0.22 deg, final bias errors 7.5e-4 rad/s and 2.9e-2 m/s^2. Bounds ~1.4x or more."""
     problem, ds, res = run30
     e = ate(res, ds)
     bg_err, ba_err = final_bias_errors(res, ds)
     assert len(res.t_ns) == len(ds.keyframe_t_ns)
-    assert e["trans_rmse_m"] < 0.11
-    assert e["rot_rmse_deg"] < 0.65
-    assert bg_err < 4e-3
-    assert ba_err < 0.07
+    assert e["trans_rmse_m"] < 0.135
+    assert e["rot_rmse_deg"] < 0.4
+    assert bg_err < 2e-3
+    assert ba_err < 0.05
     assert res.stats["vision_factors_zeroed"] < 0.05 * res.stats["vision_factors_valid"]
     # the marginals are proper covariances and the first pose (fixed by the prior) is the most certain
     eig = np.linalg.eigvalsh(res.pose_cov)
@@ -109,8 +112,10 @@ def test_feature_gap_falls_back_on_the_imu(run30):
     assert ate(gap, ds)["trans_rmse_m"] < 2.5 * ate(res, ds)["trans_rmse_m"]
     j = np.searchsorted(ds.groundtruth.t_ns, gap.t_ns)
     err = np.linalg.norm(gap.p - ds.groundtruth.p[j], axis=1)
+    err_full = np.linalg.norm(res.p - ds.groundtruth.p[j], axis=1)
     in_gap = (gap.t_ns > t0 + 10e9) & (gap.t_ns < t0 + 13e9)
-    assert err[in_gap].max() < 0.1
+    # measured: 0.158 m in the gap against 0.153 m at the same keyframes without it
+    assert err[in_gap].max() < err_full[in_gap].max() + 0.05
 
 
 def test_runaway_bias_is_a_one_line_error(run30):
@@ -163,21 +168,56 @@ def test_indeterminant_system_names_the_variable(run30):
 
 def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     """EuRoC V1_02's real IMU and ground truth, tracks synthesised along it (vio simulate --from).
-    Measured: defaults (odometry) ATE 0.067 m; with re-observations kept as one factor per landmark
-    (max_track_gap 0) and relinearisation checked every update: 0.023 m (target < 0.05 m), final
-    gyro bias error 3e-4 rad/s, accel 1e-2 m/s^2 (the GT biases of the EuRoC estimate)."""
+    Measured (seed 0): defaults (odometry) ATE 0.051 m (seeds 1, 2: 0.047, 0.055); with the local map
+    of configs/optimize_local_map.yaml 0.028 m (target < 0.05 m), final gyro bias error 2.7e-4 rad/s,
+    accel 1.4e-2 m/s^2 (against the GT biases of the EuRoC estimate)."""
     from vio_cli.simulation.dataset import simulate_from_recording
 
     ds = simulate_from_recording(euroc_v1_02_imu, SimulationConfig(), 0)
     problem = problem_from_simulation(ds)
-    cfg = load_config(OptimizeConfig, None, ["vision.max_track_gap=0", "isam2.relinearize_skip=1"])
-    a = accuracy(optimize(problem, cfg), ds)
+    a = accuracy(optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG)), ds)
     assert a["trans_rmse_m"] < 0.04
     assert a["bias_gyro_error"] < 1e-3
     assert a["bias_acc_error"] < 0.03
-    assert accuracy(optimize(problem, OptimizeConfig()), ds)["trans_rmse_m"] < 0.1
+    assert accuracy(optimize(problem, OptimizeConfig()), ds)["trans_rmse_m"] < 0.065
 
 
+def test_local_map_ties_laps_together(run30):
+    """30 s = 1.6 laps of the circle: with configs/optimize_local_map.yaml a landmark seen again a lap
+    later rejoins its factor. Measured: ATE 0.013 m against 0.096 m for odometry (the defaults)."""
+    problem, ds, res = run30
+    cfg = load_config(OptimizeConfig, LOCAL_MAP_CONFIG, ["vision.linearization_mode=HESSIAN",
+                                                         "isam2.factorization=CHOLESKY"])
+    local = optimize(problem, cfg)
+    assert ate(local, ds)["trans_rmse_m"] < 0.3 * ate(res, ds)["trans_rmse_m"]
+    assert local.stats["smart_factors"] < res.stats["smart_factors"]  # fewer, longer factors
+
+
+def test_track_span_bounds_every_factor():
+    """vision.max_track_span = S: a factor holds observations of the last S keyframes only (older
+    views are dropped as it grows), while a landmark re-observed within S keyframes links to its
+    earlier views."""
+    from vio_cli.backend.smoother import _GraphBuilder
+
+    problem, ds = simulated_problem(30.0, seed=1)
+    span = 45  # keyframes; one lap is 47
+    cfg = load_config(OptimizeConfig, None, ["vision.max_track_gap=0", f"vision.max_track_span={span}"])
+    builder = _GraphBuilder(problem, cfg)
+    gt = ds.groundtruth
+    import gtsam
+
+    from vio_cli.backend.factors import make_bias
+    widest, removed = 0, 0
+    for i in range(len(builder.kf_t)):
+        j = int(np.searchsorted(gt.t_ns, builder.kf_t[i]))
+        latest = (gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
+        _, _, _, _, replaced = builder.keyframe(i, latest)
+        removed += len(replaced)
+        for f in builder.smart_factors.values():
+            keys = [gtsam.Symbol(k).index() for k in f.keys()]
+            assert max(keys) - min(keys) < span
+            widest = max(widest, max(keys) - min(keys))
+    assert widest > 30 and removed > 0  # laps are linked, and old views were dropped
 def test_growing_factors_in_place_equals_replacing_them(run30):
     """vision.growth = affected-keys (ISAM2UpdateParams.newAffectedKeys on the factor's slot) and
     replace (removeFactorIndices + a grown copy) describe the same graph: same estimate."""

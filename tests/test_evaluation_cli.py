@@ -105,6 +105,33 @@ def test_known_case_outputs_values_and_plots(tmp_path):
     assert avg["position"]["band"] == pytest.approx([chi2.ppf(0.025, 3 * 2) / 2, chi2.ppf(0.975, 3 * 2) / 2])
 
 
+def test_nees_pairs_covariances_with_their_own_poses(tmp_path):
+    """`vio optimize` writes the real-time covariances (covariance.csv) with the estimates they belong
+    to (trajectory_newest.tum) beside the smoothed trajectory.tum: NEES uses the former, ATE the latter."""
+    gt = _groundtruth_csv(tmp_path / "gt.csv")
+    run = tmp_path / "run"
+    _optimize_folder(run, gt, 0.1, 0.0, np.full(N, 5.0))
+    (run / "trajectory_newest.tum").write_text(format_tum(gt.t_ns * 1e-9, gt.p + [0.0, 0.3, 0.0], gt.R))
+    out = tmp_path / "eval"
+    res = CliRunner().invoke(cli, ["evaluate", str(run), str(tmp_path / "gt.csv"), "-o", str(out), "--align", "none",
+                                   "--set", "plots.enabled=false"])
+    assert res.exit_code == 0, res.output
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["ate_trans_rmse_m"] == pytest.approx(0.1, abs=1e-7)  # trajectory.tum
+    assert m["nees"]["position"]["mean"] == pytest.approx((0.3 / SIGMA) ** 2, rel=1e-6)  # trajectory_newest.tum
+
+
+def test_covariance_poses_at_other_times_is_an_error(tmp_path):
+    gt = _groundtruth_csv(tmp_path / "gt.csv")
+    run = tmp_path / "run"
+    _optimize_folder(run, gt, 0.1, 0.0, np.full(N, 5.0))
+    (run / "trajectory_newest.tum").write_text(format_tum(gt.t_ns[1:] * 1e-9, gt.p[1:], gt.R[1:]))
+    res = CliRunner().invoke(cli, ["evaluate", str(run), str(tmp_path / "gt.csv"), "-o", str(tmp_path / "eval")])
+    assert res.exit_code == 2
+    assert "trajectory_newest.tum" in res.output and "covariance.csv" in res.output
+    assert len(res.output.strip().splitlines()) == 1 and not (tmp_path / "eval").exists()
+
+
 def test_single_estimate_metrics_at_top_level(tmp_path):
     gt = _groundtruth_csv(tmp_path / "gt.csv")
     t, p, R = _circle()

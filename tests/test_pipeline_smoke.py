@@ -66,8 +66,9 @@ def test_second_run_does_no_work_and_says_so(sample_run):
 def test_broken_noise_model_is_caught_by_the_bound(tmp_path):
     """An accelerometer noise density 100x too small (a units slip) makes the IMU factors overconfident.
 
-    Measured: ATE 0.155 m (4x the bound). (A gyro density 1000x too small makes the back end
-    stop with an indeterminate-system error instead, which a pipeline run reports as a failure.)
+    Measured on the main job (front end on the rendered images): ATE 0.054 m, rotation 0.37 deg, past
+    both bounds (0.045 m, 0.30 deg). (A gyro density 1000x too small makes the back end stop with an
+    indeterminate-system error instead, which a pipeline run reports as a failure.)
     """
     cfg = tmp_path / "configs"
     cfg.mkdir()
@@ -76,9 +77,10 @@ def test_broken_noise_model_is_caught_by_the_bound(tmp_path):
     imu = (REPO / "configs" / "imu.yaml").read_text()
     (cfg / "imu.yaml").write_text(imu.replace("acc_noise_density: null", "acc_noise_density: 1.9e-4"))
     out = tmp_path / "out"
-    res = vio("run", SAMPLE, "-o", out, "--config", cfg / "pipeline.yaml", "--tracks")
+    res = vio("run", SAMPLE, "-o", out, "--config", cfg / "pipeline.yaml")
     assert res.returncode == 0, res.stderr[-2000:]
-    assert _metrics(out)["ate_trans_rmse_m"] > 2 * ATE_BOUND_M
+    m = _metrics(out)
+    assert m["ate_trans_rmse_m"] > 1.1 * ATE_BOUND_M and m["ate_rot_rmse_deg"] > 1.1 * ROT_BOUND_DEG
 
 
 def _temp_leftovers(folder: Path) -> list[Path]:

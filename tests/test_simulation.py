@@ -286,3 +286,33 @@ def test_interpolated_groundtruth_pose_matches_the_analytic_trajectory():
     kf = ds.keyframe_index
     np.testing.assert_allclose(p, ds.frame_p_WB[kf], atol=2e-6)
     assert np.linalg.norm(so3.log(np.einsum("nji,njk->nik", R, ds.frame_R_WB[kf])), axis=1).max() < 1e-5
+
+
+# ---------------------------------------------------------------------------------- feature selection
+
+def test_farthest_first_fills_the_emptiest_image_regions():
+    from vio_cli.simulation.scenario import _farthest_first
+
+    candidates = np.stack([np.arange(11.0), np.zeros(11)], axis=1)  # a row of pixels u = 0..10
+    np.testing.assert_array_equal(_farthest_first(candidates, np.array([[0.0, 0.0]]), 3), [10, 5, 2])
+    # nothing tracked yet: the first candidate (the caller shuffles them), then the farthest from it
+    np.testing.assert_array_equal(_farthest_first(candidates, np.zeros((0, 2)), 2), [0, 10])
+
+
+def test_spread_selection_gives_longer_tracks_than_random():
+    """New features placed far from the tracked ones land where the scene enters the view (the tracked
+    ones drift away from there), so they stay visible longer. Measured over 40 s (seed 0): mean track
+    5.8 keyframes (spread) against 4.4 (random)."""
+    def mean_track_length(selection):
+        cfg = load_config(SimulationConfig, None, ["trajectory.max_duration_s=40",
+                                                   f"camera.new_feature_selection={selection}"])
+        tr = simulate_dataset(cfg, seed=0).tracks
+        k = np.searchsorted(np.unique(tr.t_ns), tr.t_ns)
+        order = np.lexsort((k, tr.feature_id))
+        fid, kk = tr.feature_id[order], k[order]
+        starts = np.r_[True, (fid[1:] != fid[:-1]) | (np.diff(kk) > 1)]  # a track: consecutive keyframes
+        assert np.unique(tr.t_ns, return_counts=True)[1].min() == 50  # every keyframe still has 50
+        return len(fid) / starts.sum()
+
+    spread, uniform = mean_track_length("spread"), mean_track_length("random")
+    assert spread > 1.15 * uniform

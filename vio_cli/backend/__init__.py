@@ -1,5 +1,5 @@
 """The back end of `vio optimize` (paper Sec. IV, VI-D/E, VII, App. D): MAP smoothing of all
-keyframe states x_i = [R_i, p_i, v_i, b_i] with iSAM2 or batch Levenberg-Marquardt.
+keyframe states x_i = [R_i, p_i, v_i, b_i] with iSAM2, batch Levenberg-Marquardt or a fixed-lag smoother.
 
 Modules: config (configs/optimize.yaml), factors (the GTSAM factors), initialisation (first
 state), smoother (the graph and the solvers), outputs (OUTDIR files), run (the one call the CLI
@@ -14,5 +14,6 @@ Conventions (they trip users of these tools):
   factors' body_P_sensor (T_BC).
 * gtsam.imuBias.ConstantBias vectors are [acc, gyro]; the paper and Preintegrated use gyro first.
 * Pose3 tangent and marginals are [rotation, translation] with the right perturbation (body frame).
-* The fixed-lag smoother of the issue (`--solver fixed-lag`) is not implemented.
+* `--solver fixed-lag` (fixed_lag: gtsam.IncrementalFixedLagSmoother over the last fixed_lag.lag_s
+  seconds) returns each keyframe's estimate and marginal from when it left the window.
 """

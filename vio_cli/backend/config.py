@@ -47,6 +47,11 @@ class VisionConfig:
     # is a loop closure, which makes every iSAM2 update re-eliminate the trajectory in between
     # (update time growing with the trajectory). 0 = never split (one factor per feature id).
     max_track_gap: int = 5
+    # a factor holds the observations of the last this many keyframes only (older ones are dropped
+    # when it is rebuilt): with max_track_gap > one lap, landmarks seen again a lap later close a
+    # loop to the previous lap (a local map) while each update still re-eliminates at most this
+    # many keyframes, so update time stays flat. 0 = no limit.
+    max_track_span: int = 0
     # a track adds its factor only once an observation lies this far (px) from its first one:
     # while the vehicle stands still (vibrating), near-zero baselines triangulate to valid but
     # wildly uncertain points whose Schur complements make the system numerically indefinite
@@ -73,6 +78,8 @@ class VisionConfig:
             raise ValueError("min_parallax_px", f"must be >= 0, got {self.min_parallax_px}")
         if self.max_track_gap < 0:
             raise ValueError("max_track_gap", f"must be >= 0, got {self.max_track_gap}")
+        if self.max_track_span < 0:
+            raise ValueError("max_track_span", f"must be >= 0, got {self.max_track_span}")
         if self.min_observations < 2:
             raise ValueError("min_observations", f"must be at least 2, got {self.min_observations}")
         for k in ("landmark_distance_threshold", "dynamic_outlier_rejection_threshold", "rank_tolerance"):
@@ -130,6 +137,34 @@ class BatchConfig:
 
 
 @dataclass(frozen=True)
+class FixedLagConfig:
+    """solver = fixed-lag: gtsam.IncrementalFixedLagSmoother (iSAM2 inside, with the isam2 section's
+    parameters) keeps only the keyframes of the last `lag_s` seconds and marginalises the older
+    ones into a prior on the window. Each update costs O(window), not O(trajectory)."""
+
+    # s; keyframes older than (newest - lag_s) are marginalised. Keep it above the longest feature
+    # gap: a window of IMU factors only passes no vision information on, and the estimate drifts off
+    lag_s: float = 5.0
+    # a vision factor observing a leaving keyframe: "marginalise" it with that keyframe (its
+    # information on the window stays in the marginal; the track restarts) or "drop" the leaving
+    # observations and rebuild it (Kimera-VIO; the marginal keeps IMU information only, and the
+    # estimate drifts: metres within 40 s on the paper's scenario, see vio_cli.backend.fixed_lag)
+    leaving_observations: Literal["marginalise", "drop"] = "marginalise"
+
+    def validate(self) -> None:
+        if not self.lag_s > 0:
+            raise ValueError("lag_s", f"must be positive (seconds), got {self.lag_s}")
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    # covariance.csv always holds each keyframe's marginal when it was the newest (with
+    # trajectory_newest.tum, the estimate it belongs to); this adds the final smoothed marginals
+    # as covariance_smoothed.csv, which belongs to trajectory.tum
+    smoothed_covariance: bool = True
+
+
+@dataclass(frozen=True)
 class LimitsConfig:
     """Estimates beyond these are a numerical failure (exit 3), not a result."""
 
@@ -145,7 +180,8 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class OptimizeConfig:
-    solver: Literal["isam2", "batch"] = "isam2"
+    # isam2: full smoothing; batch: Levenberg-Marquardt; fixed-lag: iSAM2 over a sliding window
+    solver: Literal["isam2", "batch", "fixed-lag"] = "isam2"
     # "ours": gtsam.CustomFactor on vio_cli.imu.factor_math (eq. 45, App. C) from the .npz;
     # "gtsam": GTSAM's native ImuFactor integrated from the dataset's raw samples
     imu_factor: Literal["ours", "gtsam"] = "ours"
@@ -156,9 +192,20 @@ class OptimizeConfig:
     vision: VisionConfig = field(default_factory=VisionConfig)
     isam2: Isam2Config = field(default_factory=Isam2Config)
     batch: BatchConfig = field(default_factory=BatchConfig)
+    fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
     static_init: StaticInitConfig = field(default_factory=StaticInitConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def validate(self) -> None:
         if not self.integration_sigma > 0:
             raise ValueError("integration_sigma", f"must be positive, got {self.integration_sigma}")
+        if self.solver == "fixed-lag" and self.vision.growth == "affected-keys":
+            # IncrementalFixedLagSmoother.update takes no ISAM2UpdateParams.newAffectedKeys
+            raise ValueError("vision.growth", "solver fixed-lag needs vision.growth = replace "
+                                              "(IncrementalFixedLagSmoother cannot announce affected keys)")
+        if self.solver == "fixed-lag" and self.vision.max_track_span > 0:
+            # a local map re-links factors to keyframes the window has marginalised already; measured:
+            # the window loses its vision information and drifts (3.2 m over 30 s)
+            raise ValueError("vision.max_track_span", "must be 0 with solver fixed-lag (a local map needs "
+                                                      "the whole trajectory: use isam2)")

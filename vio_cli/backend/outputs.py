@@ -1,13 +1,18 @@
-"""The files `vio optimize` writes to OUTDIR (each through an atomic rename).
+"""The files `vio optimize` writes to OUTDIR (all renamed into place together, see write_outputs).
 
-trajectory.tum   keyframe body (IMU) poses T_WB, TUM format: t[s] tx ty tz qx qy qz qw
-states.csv       EuRoC ground-truth columns: timestamp_ns, p, q (w first), v, bg, ba
-covariance.csv   `# timestamp_ns, c00..c55`, then per keyframe the 36 row-major entries of the 6x6
-                 marginal covariance of the pose, tangent [rotation, translation] in the body frame
-                 (GTSAM Pose3 right perturbation, as the NEES of eq. 56-57 needs), the final
-                 smoothed marginal (iSAM2: after the last update; batch: of the final solution)
-timing.csv       `keyframe,timestamp_ns,num_factors,update_ms` per solver update
-run.yaml         config, versions, sha256 of the inputs, counts
+trajectory.tum           keyframe body (IMU) poses T_WB, TUM format: t[s] tx ty tz qx qy qz qw,
+                         the final (smoothed) estimate
+states.csv               EuRoC ground-truth columns: timestamp_ns, p, q (w first), v, bg, ba (smoothed)
+covariance.csv           `# timestamp_ns, c00..c55`, then per keyframe the 36 row-major entries of the
+                         6x6 marginal covariance of the pose, tangent [rotation, translation] in the
+                         body frame (GTSAM Pose3 right perturbation, as the NEES of eq. 56-57 needs),
+                         when that keyframe was the newest (the real-time estimate's covariance)
+trajectory_newest.tum    the pose estimates that covariance.csv belongs to: each keyframe's estimate
+                         right after the update that added it (`vio evaluate` pairs the two for NEES)
+covariance_smoothed.csv  (output.smoothed_covariance) the final smoothed marginals, same format,
+                         belonging to trajectory.tum
+timing.csv               `keyframe,timestamp_ns,num_factors,update_ms` per solver update
+run.yaml                 config, versions, sha256 of the inputs, counts
 """
 
 from __future__ import annotations
@@ -21,11 +26,12 @@ import yaml
 
 from vio_cli.backend.smoother import OptimizeResult
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.io.atomic import ensure_output_dir, atomic_write_text
+from vio_cli.io.atomic import atomic_write_texts, ensure_output_dir
 from vio_cli.io.euroc import GroundTruth, format_groundtruth_csv
 from vio_cli.io.tum import format_tum
 
-OUTPUT_FILES = ("trajectory.tum", "states.csv", "covariance.csv", "timing.csv", "run.yaml")
+OUTPUT_FILES = ("trajectory.tum", "states.csv", "covariance.csv", "trajectory_newest.tum", "timing.csv", "run.yaml")
+SMOOTHED_COVARIANCE_FILE = "covariance_smoothed.csv"
 COVARIANCE_HEADER = "# timestamp_ns, " + ", ".join(f"c{r}{c}" for r in range(6) for c in range(6))
 TIMING_HEADER = "keyframe,timestamp_ns,num_factors,update_ms"
 
@@ -66,19 +72,22 @@ def format_timing_csv(res: OptimizeResult) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict) -> list[Path]:
-    """Write every output file; returns their paths. run_info goes into run.yaml."""
+def write_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict,
+                  smoothed_covariance: bool = True) -> list[Path]:
+    """Write every output file (together: all or none); returns their paths. run_info goes into run.yaml."""
     outdir = Path(outdir)
     ensure_output_dir(outdir)
     texts = {
         "trajectory.tum": format_tum(res.t_ns * 1e-9, res.p, res.R),
         "states.csv": format_groundtruth_csv(result_as_groundtruth(res)),
-        "covariance.csv": format_covariance_csv(res.t_ns, res.pose_cov),
+        "covariance.csv": format_covariance_csv(res.t_ns, res.pose_cov_newest),
+        "trajectory_newest.tum": format_tum(res.t_ns * 1e-9, res.p_newest, res.R_newest),
         "timing.csv": format_timing_csv(res),
         "run.yaml": yaml.safe_dump(run_info, sort_keys=False),
     }
-    paths = []
-    for name in OUTPUT_FILES:
-        atomic_write_text(outdir / name, texts[name])
-        paths.append(outdir / name)
-    return paths
+    if smoothed_covariance:
+        texts[SMOOTHED_COVARIANCE_FILE] = format_covariance_csv(res.t_ns, res.pose_cov)
+    elif (outdir / SMOOTHED_COVARIANCE_FILE).exists():  # not one left from an earlier run
+        (outdir / SMOOTHED_COVARIANCE_FILE).unlink()
+    atomic_write_texts({outdir / name: text for name, text in texts.items()})
+    return [outdir / name for name in texts]

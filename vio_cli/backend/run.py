@@ -74,7 +74,9 @@ def optimize_dataset(dataset: str | Path, preintegrated: str | Path, tracks: str
         "keyframes": int(len(res.t_ns)),
         "observations": int(len(problem.tracks)),
         "smart_factors": int(res.stats.get("smart_factors", 0)),
-        "covariance": "final smoothed marginals of the pose (after the last update), tangent [rot, trans], body frame",
+        "covariance": {"covariance.csv": "marginal of each keyframe's pose when it was the newest (real-time), "
+                                         "belonging to trajectory_newest.tum; tangent [rot, trans], body frame",
+                       "covariance_smoothed.csv": "final smoothed marginals, belonging to trajectory.tum"},
         "median_update_ms": float(sorted(res.timing_update_ms)[len(res.timing_update_ms) // 2]),
     }
     return res, run_info

@@ -8,10 +8,12 @@ latest estimate.
 
 * iSAM2 (default): one update per keyframe, full smoothing, no marginalisation, plus
   `isam2.extra_iterations` further updates without new factors. Only the newest state is
-  read out per step (for the next prediction); the full estimate and the marginals are
-  computed once, at the end (so covariance.csv holds the *smoothed* marginals).
+  read out per step (for the next prediction), with its marginal covariance (outside the
+  timed update): the real-time estimate. The full smoothed estimate and its marginals are
+  computed once, at the end.
 * batch: Levenberg-Marquardt on the whole graph, re-solved every `batch.reoptimize_every`
-  keyframes so that predictions start near the optimum, and once more at the end.
+  keyframes so that predictions start near the optimum, and once more at the end. The
+  real-time view of a keyframe is taken after the first solve that included it.
 
 Numerical failures (an indeterminant linear system, NaN, a bias or speed beyond
 `limits`) raise BackendError naming the keyframe and the variable.
@@ -70,6 +72,11 @@ class OptimizeResult:
     timing_num_factors: np.ndarray  # (U,)
     timing_update_ms: np.ndarray  # (U,)
     stats: dict = field(default_factory=dict)
+    # the real-time ("filtered") view: keyframe i's pose estimate and marginal right after the
+    # update that added it, when it was the newest state (the paper's Fig. 8-9 "current pose")
+    pose_cov_newest: np.ndarray | None = None  # (N,6,6)
+    R_newest: np.ndarray | None = None  # (N,3,3)
+    p_newest: np.ndarray | None = None  # (N,3)
 
 
 def keyframe_times(pre: Preintegrated, path: str | None = None) -> np.ndarray:
@@ -161,19 +168,27 @@ class _GraphBuilder:
         values.insert(B(i), bias)
         grown, new_smart, replaced = [], [], []
         affected_keys = self.cfg.vision.growth == "affected-keys"
+        vis = self.cfg.vision
         for fid, uv in zip(*self.obs[i]):
             tr = self.tracks.get(int(fid))
-            gap = self.cfg.vision.max_track_gap
-            if tr is None or (gap > 0 and i - tr.obs[-1][0] > gap):
+            if tr is None or (vis.max_track_gap > 0 and i - tr.obs[-1][0] > vis.max_track_gap):
                 tr = self.tracks[int(fid)] = _Track([])  # a new track; the old factor stays as it is
             tr.obs.append((i, uv))
+            dropped = vis.max_track_span > 0 and tr.obs[0][0] <= i - vis.max_track_span
+            if dropped:  # the factor keeps the observations of the last max_track_span keyframes only
+                tr.obs = [o for o in tr.obs if o[0] > i - vis.max_track_span]
             tr.parallax_px = max(tr.parallax_px, float(np.hypot(*(uv - tr.obs[0][1]))))
-            if tr.factor is None and tr.parallax_px < self.cfg.vision.min_parallax_px:
+            if tr.factor is None and tr.parallax_px < vis.min_parallax_px:
                 continue
-            if tr.factor is not None and affected_keys:
+            if tr.factor is not None and len(tr.obs) < vis.min_observations:
+                replaced.append(tr.slot)  # too few observations left in the span: remove the factor
+                del self.smart_factors[id(tr.factor)]
+                tr.factor, tr.slot = None, None
+                continue
+            if tr.factor is not None and affected_keys and not dropped:
                 tr.factor.add(np.asarray(uv, float), X(i))  # the factor in the graph grows in place
                 grown.append((tr.slot, X(i)))
-            elif len(tr.obs) >= self.cfg.vision.min_observations:
+            elif len(tr.obs) >= vis.min_observations:
                 if tr.factor is not None:
                     replaced.append(tr.slot)
                     del self.smart_factors[id(tr.factor)]
@@ -226,6 +241,12 @@ def _states(values: gtsam.Values, n: int, kf_t):
                 bias_gyro=np.array([b[0] for b in biases]), bias_acc=np.array([b[1] for b in biases]))
 
 
+def _newest(poses: list, covs: list) -> dict:
+    """OptimizeResult's real-time fields from the per-keyframe Pose3 estimates and 6x6 marginals."""
+    return dict(pose_cov_newest=np.array(covs), R_newest=np.array([q.rotation().matrix() for q in poses]),
+                p_newest=np.array([q.translation() for q in poses]))
+
+
 def isam2_params(cfg: OptimizeConfig) -> gtsam.ISAM2Params:
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(cfg.isam2.relinearize_threshold)
@@ -247,7 +268,8 @@ def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn 
     """Run the back end on `problem`; `progress(i, n)` is called after each keyframe."""
     builder = _GraphBuilder(problem, cfg)
     n = len(builder.kf_t)
-    run = _run_isam2 if cfg.solver == "isam2" else _run_batch
+    from vio_cli.backend.fixed_lag import _run_fixed_lag  # here: fixed_lag imports this module
+    run = {"isam2": _run_isam2, "batch": _run_batch, "fixed-lag": _run_fixed_lag}[cfg.solver]
     # Python's cyclic garbage collector scans every live object; the graph holds thousands of
     # Python callbacks, so periodic full collections would make update times grow with the
     # trajectory. Nothing here creates reference cycles, so pause it for the run.
@@ -265,6 +287,7 @@ def _run_isam2(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
     kf_t = builder.kf_t
     t_kf, t_nf, t_ms = [], [], []
     reelim, relin, estimate_ms = [], [], []  # variables re-eliminated / relinearised per update (the cost drivers)
+    newest_cov, newest_pose, covariance_ms = [], [], []
     num_factors = 0
     latest = None
     for i in range(n):
@@ -292,6 +315,13 @@ def _run_isam2(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
             raise BackendError(f"{where}: {describe_gtsam_error(exc, kf_t)}") from None
         t_ms.append((time.perf_counter() - t0) * 1e3)
         estimate_ms.append((time.perf_counter() - t1) * 1e3)
+        t2 = time.perf_counter()
+        try:  # outside the timed update: the marginal of the newest state is the real-time covariance
+            newest_cov.append(isam.marginalCovariance(X(i)))
+        except RuntimeError as exc:
+            raise BackendError(f"{where}: marginal covariance: {describe_gtsam_error(exc, kf_t)}") from None
+        newest_pose.append(latest[0])
+        covariance_ms.append((time.perf_counter() - t2) * 1e3)
         reelim.append(res.getVariablesReeliminated())
         relin.append(res.getVariablesRelinearized())
         slots = res.getNewFactorsIndices()
@@ -312,7 +342,8 @@ def _run_isam2(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
                           timing_num_factors=np.array(t_nf), timing_update_ms=np.array(t_ms),
                           stats=dict(smart_factors=builder.num_smart, keyframes=n, **builder.vision_summary(est),
                                      variables_reeliminated=np.array(reelim), variables_relinearized=np.array(relin),
-                                     estimate_ms=np.array(estimate_ms)))
+                                     estimate_ms=np.array(estimate_ms), covariance_ms=np.array(covariance_ms)),
+                          **_newest(newest_pose, newest_cov))
 
 
 def _lm(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, cfg: OptimizeConfig) -> gtsam.Values:
@@ -327,6 +358,7 @@ def _run_batch(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
     graph = gtsam.NonlinearFactorGraph()
     values = gtsam.Values()
     t_kf, t_nf, t_ms = [], [], []
+    newest_cov, newest_pose = [], []
     latest = None
     for i in range(n):
         factors, new_values, _, new_smart, replaced = builder.keyframe(i, latest)
@@ -347,6 +379,15 @@ def _run_batch(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
             t_ms.append((time.perf_counter() - t0) * 1e3)
             t_kf.append(i)
             t_nf.append(graph.nrFactors())
+            # the real-time view of the keyframes added since the previous solve
+            try:
+                marginals = gtsam.Marginals(graph, values)
+                for k in range(len(newest_pose), i + 1):
+                    newest_cov.append(marginals.marginalCovariance(X(k)))
+                    newest_pose.append(values.atPose3(X(k)))
+            except RuntimeError as exc:
+                raise BackendError(f"keyframe {i} (t = {kf_t[i]} ns): marginal covariance: "
+                                   f"{describe_gtsam_error(exc, kf_t)}") from None
         latest = _latest_values(values, i)
         _check_state(i, int(kf_t[i]), *latest, cfg)
         if progress is not None:
@@ -359,4 +400,5 @@ def _run_batch(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
     return OptimizeResult(**_states(values, n, kf_t), pose_cov=cov, timing_keyframe=np.array(t_kf),
                           timing_num_factors=np.array(t_nf), timing_update_ms=np.array(t_ms),
                           stats=dict(smart_factors=builder.num_smart, keyframes=n,
-                                     **builder.vision_summary(values)))
+                                     **builder.vision_summary(values)),
+                          **_newest(newest_pose, newest_cov))

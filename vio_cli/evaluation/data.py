@@ -31,6 +31,9 @@ class PoseCovariances:
 
     t_s: np.ndarray
     cov: np.ndarray  # (N,6,6)
+    # the pose estimates these covariances belong to, one per row (None: the estimate's trajectory);
+    # e.g. each keyframe's real-time estimate, while the trajectory is the smoothed one
+    poses: PoseTrajectory3D | None = None
 
 
 @dataclass(frozen=True, eq=False)

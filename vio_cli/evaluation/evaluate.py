@@ -75,8 +75,12 @@ def _consistency(est: Estimate, pair: Association, alignment: Alignment, options
     if not ids_c:
         return None
     ids_c, ids_p = np.asarray(ids_c), np.asarray(ids_p)
-    traj = alignment.apply(pair.est) if options.nees.align == "same" else pair.est
-    R_e, p_e = rotations(traj)[ids_p], traj.positions_xyz[ids_p]
+    if cov.poses is not None:  # the covariances' own estimate, at the rows ids_c
+        traj, ids_e = cov.poses, ids_c
+    else:
+        traj, ids_e = pair.est, ids_p
+    traj = alignment.apply(traj) if options.nees.align == "same" else traj
+    R_e, p_e = rotations(traj)[ids_e], traj.positions_xyz[ids_e]
     R_g, p_g = rotations(pair.gt)[ids_p], pair.gt.positions_xyz[ids_p]
     err = pose_errors(R_e, p_e, R_g, p_g)
     C = cov.cov[ids_c]

@@ -7,6 +7,9 @@ Formats of a `vio optimize` output folder (this module defines them; the optimiz
   after a header line starting with '#';
 - covariance.csv: per keyframe ``timestamp_ns`` and the 36 entries, row-major, of the 6x6 marginal
   pose covariance in the body frame, rotation first (optional '#' header);
+- trajectory_newest.tum (optional): the poses covariance.csv belongs to, when they differ from
+  trajectory.tum (`vio optimize`: each keyframe's estimate when it was the newest, whose covariance
+  covariance.csv holds); without it the covariances belong to trajectory.tum;
 - timing.csv: header ``keyframe,timestamp_ns,num_factors,update_ms``.
 """
 
@@ -29,6 +32,7 @@ NANOSECOND_THRESHOLD = 1e14
 TRAJECTORY_FILE = "trajectory.tum"
 STATES_FILE = "states.csv"
 COVARIANCE_FILE = "covariance.csv"
+COVARIANCE_POSES_FILE = "trajectory_newest.tum"
 TIMING_FILE = "timing.csv"
 TIMING_HEADER = "keyframe,timestamp_ns,num_factors,update_ms"
 
@@ -95,6 +99,15 @@ def _is_euroc_csv(path: Path) -> bool:
     raise InputError(path, "no data rows")
 
 
+def _with_poses(cov: PoseCovariances, path: Path, name: str) -> PoseCovariances:
+    """Attach the poses the covariances belong to: one per covariance row, at the same times."""
+    poses, _ = read_tum_trajectory(path, name)
+    if poses.num_poses != len(cov.t_s) or np.abs(poses.timestamps - cov.t_s).max() > 1e-6:
+        raise InputError(path, f"its {poses.num_poses} poses are not at the {len(cov.t_s)} times of "
+                               f"{COVARIANCE_FILE} beside it")
+    return PoseCovariances(t_s=cov.t_s, cov=cov.cov, poses=poses)
+
+
 def load_estimate(path: str | Path, label: str | None = None) -> Estimate:
     """An estimate from a TUM file, a EuRoC-format CSV, or a `vio optimize` output folder."""
     path = Path(path)
@@ -109,6 +122,8 @@ def load_estimate(path: str | Path, label: str | None = None) -> Estimate:
             _, states = _read_euroc_states(path / STATES_FILE, name)
         if (path / COVARIANCE_FILE).is_file():
             covariances = read_covariance_csv(path / COVARIANCE_FILE)
+            if (path / COVARIANCE_POSES_FILE).is_file():
+                covariances = _with_poses(covariances, path / COVARIANCE_POSES_FILE, name)
         if (path / TIMING_FILE).is_file():
             timing = read_timing_csv(path / TIMING_FILE)
     elif not path.exists():

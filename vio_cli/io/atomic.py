@@ -83,3 +83,13 @@ def atomic_savez(path: str | Path, **arrays) -> None:
     with atomic_output(path, suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)
+
+
+def atomic_write_texts(texts: dict[Path, str]) -> None:
+    """Write several files as one: every text goes to its temporary file first, and only when all
+    are written are they renamed into place (a failure or interrupt leaves every target as it was,
+    not a mix of new and old files)."""
+    with contextlib.ExitStack() as stack:
+        for path, text in texts.items():
+            tmp = stack.enter_context(atomic_output(path))
+            tmp.write_text(text)

@@ -24,7 +24,8 @@ from vio_cli.pipeline.config import PipelineConfig
 
 STAGES = ("track", "preintegrate", "optimize", "evaluate")
 
-OPTIMIZE_OUTPUTS = ("trajectory.tum", "states.csv", "covariance.csv", "timing.csv", "run.yaml")
+OPTIMIZE_OUTPUTS = ("trajectory.tum", "states.csv", "covariance.csv", "trajectory_newest.tum", "timing.csv",
+                    "run.yaml")  # = vio_cli.backend.outputs.OUTPUT_FILES (without importing gtsam here)
 
 
 @dataclass(frozen=True)

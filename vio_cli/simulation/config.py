@@ -12,6 +12,7 @@ error naming the file and the dotted key.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -180,6 +181,11 @@ class CameraSimConfig:
     # between IMU samples as in real data (exercises the partial intervals of preintegration)
     time_offset_imu_periods: float = 0.37
     max_observations_per_frame: int = 50
+    # how a keyframe's free observation slots are filled from the newly visible landmarks:
+    # "spread" takes, one at a time, the landmark farthest (in the image) from those already
+    # observed, as a detector with a minimum feature distance does; new features then land where the
+    # scene enters the view and are tracked for as long as they stay in it. "random": uniformly.
+    new_feature_selection: Literal["spread", "random"] = "spread"
     pixel_noise_sigma: float = 1.0  # px, isotropic Gaussian on the undistorted pixels
     pixel_noise: bool = True
     min_depth: float = 0.2  # m

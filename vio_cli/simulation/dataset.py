@@ -88,7 +88,8 @@ def _observe(config: SimulationConfig, camera: CameraModel, R_WB, p_WB, landmark
     cam = config.camera
     visible, uv = visible_landmarks(camera, R_WB, p_WB, landmarks, cam.min_depth, cam.border_margin_px)
     require_enough_visible(visible, cam.max_observations_per_frame, keyframe_t_s)
-    chosen = select_observations(visible, cam.max_observations_per_frame, select_rng)
+    chosen = select_observations(visible, uv, cam.max_observations_per_frame, select_rng,
+                                 cam.new_feature_selection)
     k, l = np.nonzero(chosen)  # row-major: sorted by keyframe, then landmark id
     obs = uv[k, l]
     if cam.pixel_noise:

@@ -77,11 +77,16 @@ def visible_landmarks(camera: CameraModel, R_WB: np.ndarray, p_WB: np.ndarray, l
     return ok, uv
 
 
-def select_observations(visible: np.ndarray, max_per_frame: int, rng: np.random.Generator) -> np.ndarray:
+def select_observations(visible: np.ndarray, uv: np.ndarray, max_per_frame: int, rng: np.random.Generator,
+                        new_feature_selection: str = "spread") -> np.ndarray:
     """(K,L) selection of at most `max_per_frame` visible landmarks per keyframe.
 
     Like a feature tracker: landmarks tracked in the previous keyframe are kept while visible, and the
-    free slots are filled with randomly chosen newly visible ones. This gives long tracks.
+    free slots are filled from the newly visible ones, either "spread" (one at a time, the candidate
+    farthest in the image from every observation already chosen, ties broken at random: a detector's
+    minimum-distance mask, so new features appear where the scene enters the view and live long) or
+    "random" (uniformly; new features then start anywhere in the image and their tracks are short).
+    `uv` (K,L,2) are the landmarks' pixels.
     """
     K, L = visible.shape
     chosen = np.zeros((K, L), dtype=bool)
@@ -91,13 +96,33 @@ def select_observations(visible: np.ndarray, max_per_frame: int, rng: np.random.
         kept = np.flatnonzero(keep)
         if len(kept) > max_per_frame:
             kept = np.sort(rng.choice(kept, max_per_frame, replace=False))
-        candidates = np.flatnonzero(visible[k] & ~keep)
+        candidates = rng.permutation(np.flatnonzero(visible[k] & ~keep))
         n_new = min(max_per_frame - len(kept), len(candidates))
-        new = rng.choice(candidates, n_new, replace=False) if n_new > 0 else np.zeros(0, dtype=int)
+        if new_feature_selection == "spread":
+            new = _farthest_first(uv[k, candidates], uv[k, kept], n_new)
+            new = candidates[new]
+        else:
+            new = candidates[:n_new]
         chosen[k, kept] = True
         chosen[k, new] = True
         previous = chosen[k]
     return chosen
+
+
+def _farthest_first(candidates_uv: np.ndarray, taken_uv: np.ndarray, n: int) -> np.ndarray:
+    """Indices of n candidates picked greedily, each the farthest from all taken points so far (with
+    nothing taken yet, the first candidate: the caller shuffled them)."""
+    if len(taken_uv):
+        d2 = ((candidates_uv[:, None, :] - taken_uv[None, :, :]) ** 2).sum(-1).min(axis=1)
+    else:
+        d2 = np.full(len(candidates_uv), np.inf)
+    out = []
+    for _ in range(n):
+        j = int(np.argmax(d2))  # first maximum: random among ties (shuffled candidates)
+        out.append(j)
+        d2 = np.minimum(d2, ((candidates_uv - candidates_uv[j]) ** 2).sum(-1))
+        d2[j] = -1.0
+    return np.asarray(out, dtype=np.int64)
 
 
 def require_enough_visible(visible: np.ndarray, max_per_frame: int, keyframe_t_s: np.ndarray) -> None:

@@ -1,4 +1,4 @@
-"""`vio optimize`: iSAM2 / batch smoothing with preintegrated IMU and structureless vision factors."""
+"""`vio optimize`: iSAM2 / batch / fixed-lag smoothing with preintegrated IMU and structureless vision factors."""
 
 from __future__ import annotations
 
@@ -48,21 +48,27 @@ class _KeyframeBar:
 @click.option("--tracks", "tracks", required=True, type=click.Path(dir_okay=False),
               help="tracks.csv: timestamp_ns,feature_id,u,v (undistorted cam0 pixels at the keyframes).")
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
-              help="Output folder: trajectory.tum, states.csv, covariance.csv, timing.csv, run.yaml.")
-@click.option("--solver", type=click.Choice(["isam2", "batch"]), default=None,
-              help="iSAM2 (one update per keyframe, full smoothing) or batch Levenberg-Marquardt. [config: solver]")
+              help="Output folder: trajectory.tum, states.csv, covariance.csv, trajectory_newest.tum, "
+                   "covariance_smoothed.csv, timing.csv, run.yaml.")
+@click.option("--solver", type=click.Choice(["isam2", "batch", "fixed-lag"]), default=None,
+              help="iSAM2 (one update per keyframe, full smoothing), batch Levenberg-Marquardt, or iSAM2 over a "
+                   "sliding window of --lag seconds (older keyframes marginalised). [config: solver]")
+@click.option("--lag", "lag", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
+              help="Window of --solver fixed-lag in seconds. [config: fixed_lag.lag_s]")
 @click.option("--imu-factor", "imu_factor", type=click.Choice(["ours", "gtsam"]), default=None,
               help="Our eq. 45 factor from the .npz, or GTSAM's ImuFactor from the raw samples. [config: imu_factor]")
 @click.option("--init", "init", type=click.Choice(["groundtruth", "static"]), default=None,
               help="First state from the ground truth, or from a still period at the start. [config: init]")
 @config_option
 @set_option
-def command(dataset, preintegrated, tracks, outdir, solver, imu_factor, init, config_path, overrides):
+def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, init, config_path, overrides):
     """Estimate all keyframe states (pose, velocity, IMU bias) of DATASET.
 
     Exit codes: 0 ok, 2 bad input, 3 numerical failure (indeterminant system, NaN, runaway bias).
     """
     extra = [f"{k}={v}" for k, v in (("solver", solver), ("imu_factor", imu_factor), ("init", init)) if v]
+    if lag is not None:
+        extra.append(f"fixed_lag.lag_s={lag!r}")
     cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra)
     check_output_dir(outdir)  # fail before the optimisation, not after it
     bar = _KeyframeBar()
@@ -74,7 +80,7 @@ def command(dataset, preintegrated, tracks, outdir, solver, imu_factor, init, co
         sys.exit(EXIT_NUMERICAL_FAILURE)
     finally:
         bar.stop()
-    write_outputs(outdir, res, run_info)
+    write_outputs(outdir, res, run_info, smoothed_covariance=cfg.output.smoothed_covariance)
     console.print(f"{len(res.t_ns)} keyframes, {run_info['smart_factors']} vision factors, "
                   f"median update {run_info['median_update_ms']:.2f} ms ({cfg.solver}, imu factor {cfg.imu_factor}) "
                   f"-> {outdir}")
