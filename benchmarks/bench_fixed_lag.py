@@ -5,8 +5,7 @@ default configuration otherwise:
 
 * full iSAM2 (`solver isam2`): every keyframe stays in the graph;
 * fixed-lag (`solver fixed-lag`, `fixed_lag.lag_s` 5 s, leaving vision factors marginalised):
-  gtsam.IncrementalFixedLagSmoother keeps ~13 keyframes;
-* once, for reference: fixed-lag with `fixed_lag.leaving_observations drop` (Kimera-VIO's rebuild).
+  gtsam.IncrementalFixedLagSmoother keeps ~13 keyframes.
 
 Per variant, over `--runs` runs: the per-update median of the wall time of each update (solver
 update + reading the newest state; covariances timed apart), the median update, flatness = median
@@ -60,11 +59,9 @@ def main() -> None:
     n = len(ds.keyframe_t_ns)
     fl = ["solver=fixed-lag", f"fixed_lag.lag_s={args.lag}"]
     variants = [("full iSAM2", OptimizeConfig(), args.runs),
-                (f"fixed-lag {args.lag:g} s (marginalise)", load_config(OptimizeConfig, None, fl), args.runs),
-                (f"fixed-lag {args.lag:g} s (drop, Kimera)",
-                 load_config(OptimizeConfig, None, fl + ["fixed_lag.leaving_observations=drop"]), 1)]
+                (f"fixed-lag {args.lag:g} s", load_config(OptimizeConfig, None, fl), args.runs)]
     print(f"paper scenario, seed {args.seed}: {n} keyframes, {len(ds.tracks)} observations; "
-          f"{args.runs} runs each (drop: 1)")
+          f"{args.runs} runs each")
     rows = []
     for name, cfg, runs in variants:
         ms, wall, res = timed_runs(problem, cfg, runs)

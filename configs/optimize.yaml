@@ -45,9 +45,8 @@ fixed_lag:                # solver fixed-lag only: gtsam.IncrementalFixedLagSmoo
   lag_s: 5.0             # s; keyframes older than newest - lag_s are marginalised; trajectory.tum and
                          # states.csv then hold each keyframe's estimate at the last update it was in
                          # the window, covariance_smoothed.csv its marginal. Keep it above the longest feature gap
-                         # (a window without vision factors lets the estimate drift off)
-  leaving_observations: marginalise  # a vision factor on a leaving keyframe: marginalise (with it, the
-                         # track restarts) | drop (rebuild without it, Kimera-VIO; drifts by metres)
+                         # (a window without vision factors lets the estimate drift off). A vision
+                         # factor on a leaving keyframe is marginalised with it (its track restarts)
 
 static_init:             # --init static: window means must stay this close to the first keyframe's
   window_s: 0.5

@@ -138,20 +138,6 @@ def test_covariances_newest_and_at_leaving(sim40, fixed40):
     assert np.sqrt(leaving[0] / 3) < 1.1e-3
 
 
-def test_dropping_leaving_observations_runs_but_loses_the_window_prior(sim40, fixed40):
-    """leaving_observations = drop (Kimera-VIO's rebuild without the leaving poses): no
-    marginalisation error and the same bounded window, but the marginal keeps only IMU information,
-    so a keyframe's covariance grows after it was newest (measured: up to 75x its position trace)
-    and the estimate drifts (measured ATE 26 m vs 0.17 m for marginalise)."""
-    problem, ds, _ = sim40
-    drop = optimize(problem, fixed_lag_config("fixed_lag.leaving_observations=drop"))
-    assert np.all(np.isfinite(drop.p)) and len(drop.t_ns) == len(ds.keyframe_t_ns)
-    assert drop.stats["window_variables"].max() == fixed40.stats["window_variables"].max()
-    assert drop.stats["factors_removed"].sum() > fixed40.stats["factors_removed"].sum()  # the rebuilt ones
-    assert (position_trace(drop.pose_cov) / position_trace(drop.pose_cov_newest)).max() > 10
-    assert accuracy(drop, ds)["trans_rmse_m"] > 10 * accuracy(fixed40, ds)["trans_rmse_m"]
-
-
 def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     """EuRoC V1_02's real IMU and ground truth, tracks synthesised along it (vio simulate --from),
     5 s lag. The vehicle stands still for ~4 s: with the default parallax gate (5 px) no vision

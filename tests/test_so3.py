@@ -262,3 +262,13 @@ def test_inverse_jacobian_and_log_near_pi():
                                        rtol=0, atol=2e-15)
             if gap > 0:
                 np.testing.assert_allclose(so3.log(so3.exp(phi)), phi, rtol=0, atol=4e-15)
+
+
+def test_yaw_pitch_roll_inverts_the_zyx_euler_rotation():
+    from vio_cli.simulation.trajectory import euler_zyx_to_rotation
+
+    rng = np.random.default_rng(3)
+    yaw, roll = rng.uniform(-np.pi, np.pi, (2, 200))
+    pitch = rng.uniform(-1.5, 1.5, 200)
+    out = so3.yaw_pitch_roll(euler_zyx_to_rotation(yaw, pitch, roll))
+    np.testing.assert_allclose(np.stack(out), np.stack([yaw, pitch, roll]), atol=1e-12)

@@ -145,11 +145,6 @@ class FixedLagConfig:
     # s; keyframes older than (newest - lag_s) are marginalised. Keep it above the longest feature
     # gap: a window of IMU factors only passes no vision information on, and the estimate drifts off
     lag_s: float = 5.0
-    # a vision factor observing a leaving keyframe: "marginalise" it with that keyframe (its
-    # information on the window stays in the marginal; the track restarts) or "drop" the leaving
-    # observations and rebuild it (Kimera-VIO; the marginal keeps IMU information only, and the
-    # estimate drifts: metres within 40 s on the paper's scenario, see vio_cli.backend.fixed_lag)
-    leaving_observations: Literal["marginalise", "drop"] = "marginalise"
 
     def validate(self) -> None:
         if not self.lag_s > 0:

@@ -11,25 +11,22 @@ vision factor per track, Sec. VII), so each update costs O(window), not O(trajec
 The trap (issue 4): a track's vision factor that observes a leaving pose must not outlive it --
 the builder would later grow it (remove + re-add with every observation) and re-reference the
 marginalised pose, which no longer exists. (GTSAM 4.3.0's marginalizeLeaves itself linearises
-such a factor into the marginal without error.) `fixed_lag.leaving_observations` chooses what
-happens to such a factor before the update that marginalises the pose:
+such a factor into the marginal without error.) So before the update that marginalises the pose,
+such a factor is left in the graph for the smoother to marginalise with the pose: what it knew
+about the poses that stay is kept in the marginal, and the feature's later observations start a
+new track (each observation is used once). Measured on the paper's scenario, 5 s lag: position
+RMSE 0.29 m over 120 m, 1.5x full iSAM2's; median update 7 ms, flat, vs 2.1 ms for iSAM2: the
+leaving keyframes must be eliminated first, so every update re-eliminates the whole window
+(benchmarks/bench_fixed_lag.py).
 
-* marginalise (default): the smoother marginalises the factor with the pose, so what it knew
-  about the poses that stay is kept in the marginal; the feature's later observations start a
-  new track (each observation is used once). Measured on the paper's scenario, 5 s lag: position
-  RMSE 0.29 m over 120 m, 1.5x full iSAM2's; median update 7 ms, flat, vs 2.1 ms for iSAM2: the
-  leaving keyframes must be eliminated first, so every update re-eliminates the whole window
-  (benchmarks/bench_fixed_lag.py).
-* drop (Kimera-VIO's way): the factor is removed (`factorsToRemove`, by the slot that
-  getISAM2Result().getNewFactorsIndices() gave it) and rebuilt from its in-window observations
-  (dropped with fewer than vision.min_observations); the track keeps growing from them. The
-  marginal then holds no vision information at all (only the prior, IMU and bias factors reach
-  it). Measured: a keyframe's position covariance when it leaves the window is up to 75x what it
-  was when it was newest (information lost, not gained), and the estimate drifts off by metres
-  within 40 s on the paper's scenario (ATE 26 m vs 0.17 m, 3 s lag) -- kept for comparison, not
-  for use.
+Kimera-VIO's way -- remove the factor (`factorsToRemove`) and rebuild it from its in-window
+observations -- was tried and dropped: the marginal then holds no vision information at all
+(a keyframe's position covariance when it left the window was up to 75x what it was when it was
+newest), and the estimate drifted by metres (paper scenario, 40 s, 3 s lag: ATE 26 m against
+0.17 m; 10 s lag: 3.0 m), while full iSAM2 with the same truncated tracks (vision.max_track_span
+8) stays at 0.12 m.
 
-Limits (measured on the paper's scenario, marginalise mode): whenever the marginal gets no vision
+Limits (measured on the paper's scenario): whenever the marginal gets no vision
 information the window drifts away the same way -- a feature gap longer than the lag (3 s lag,
 5 s gap: ATE 3.4 m; with a 5 s lag: 0.15 m, full iSAM2 0.13 m), or vision.max_track_span > 0,
 which drops old observations before they reach the marginal (30 s: 3.2 m), or a still start
@@ -40,7 +37,7 @@ the lag above the longest expected feature gap, max_track_span at 0, and the par
 for recordings that start still.
 
 A track without a vision factor yet (too few observations, or below vision.min_parallax_px)
-keeps its in-window observations in both modes.
+keeps its in-window observations.
 
 What the result holds (OptimizeResult):
 * states of a marginalised keyframe: its estimate at the last update it was in the window
@@ -90,45 +87,6 @@ def _marginalise_leaving_tracks(builder: _GraphBuilder, tracks: list[tuple[int, 
             del builder.tracks[fid]  # also keeps builder.tracks O(window)
 
 
-def _drop_leaving_observations(builder: _GraphBuilder, tracks: list[tuple[int, _Track]], first_kept: int,
-                                factors: list, pending: dict[int, tuple[_Track, int]]) -> list[int]:
-    """Drop the observations before keyframe `first_kept` from `tracks` ((feature id, track)) and
-    rebuild their vision factors without them. `factors` (this update's new factors) and `pending`
-    (id(track) -> (track, position in `factors` of its factor created in this update)) are edited
-    in place: a rebuilt factor takes the old one's position or is appended, a dropped one becomes
-    None. Returns the slots of the factors already in the smoother that must be removed."""
-    remove = []
-    min_obs = builder.cfg.vision.min_observations
-    for fid, tr in tracks:
-        kept = [o for o in tr.obs if o[0] >= first_kept]
-        if len(kept) == len(tr.obs):
-            continue
-        tr.obs = kept
-        if not kept and builder.tracks.get(fid) is tr:
-            # wholly outside the window: forget it (a later observation of the feature starts a new
-            # track); also keeps builder.tracks O(window)
-            del builder.tracks[fid]
-        if tr.factor is None:  # no factor yet (too few observations or parallax): nothing in the graph
-            continue
-        del builder.smart_factors[id(tr.factor)]
-        pos = pending.pop(id(tr), (None, None))[1]
-        if pos is None:  # the factor is in the smoother, at tr.slot
-            remove.append(tr.slot)
-        tr.factor, tr.slot = (builder.maker.make(tr.obs) if len(tr.obs) >= min_obs else None), None
-        if tr.factor is None:
-            if pos is not None:
-                factors[pos] = None
-            continue
-        builder.smart_factors[id(tr.factor)] = tr.factor
-        if pos is None:
-            pos = len(factors)
-            factors.append(tr.factor)
-        else:
-            factors[pos] = tr.factor
-        pending[id(tr)] = (tr, pos)
-    return remove
-
-
 def _run_fixed_lag(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) -> OptimizeResult:
     lag = cfg.fixed_lag.lag_s
     kf_t = builder.kf_t
@@ -163,20 +121,13 @@ def _run_fixed_lag(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress
         t1 = time.perf_counter()
         pending = {id(tr): (tr, pos) for tr, pos in ((builder.tracks[fid], pos) for fid, pos in new_smart)}
         leaving = {id(tr): (fid, tr) for k in range(first_in_window, first_kept) for fid, tr in tracks_at[k]}
-        if cfg.fixed_lag.leaving_observations == "drop":
-            remove = list(replaced) + _drop_leaving_observations(builder, list(leaving.values()), first_kept,
-                                                                 factors, pending)
-        else:
-            _marginalise_leaving_tracks(builder, list(leaving.values()), first_kept)
-            remove = list(replaced)
+        _marginalise_leaving_tracks(builder, list(leaving.values()), first_kept)
+        remove = list(replaced)
         for k in range(first_in_window, first_kept):
             tracks_at[k] = []  # never needed again: keeps the bookkeeping O(window)
         graph = gtsam.NonlinearFactorGraph()
-        position_in_graph = {}
-        for pos, f in enumerate(factors):
-            if f is not None:
-                position_in_graph[pos] = graph.size()
-                graph.push_back(f)
+        for f in factors:
+            graph.push_back(f)
         stamps = {key: float(t_s[i]) for key in (X(i), V(i), B(i))}
         t2 = time.perf_counter()
         try:
@@ -198,7 +149,7 @@ def _run_fixed_lag(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress
         t4 = time.perf_counter()
         first_in_window = first_kept
         for tr, pos in pending.values():
-            tr.slot = int(slots[position_in_graph[pos]])
+            tr.slot = int(slots[pos])
         t_ms.append((t3 - t2) * 1e3)
         cov_ms.append((t1 - t0 + t4 - t3) * 1e3)
         prune_ms.append((t2 - t1) * 1e3)

@@ -12,6 +12,7 @@ from evo.core import lie_algebra as lie
 from evo.core.geometry import GeometryException
 from evo.core.trajectory import PoseTrajectory3D
 
+from vio_cli.geometry import so3
 from vio_cli.io.errors import InputError
 
 
@@ -26,7 +27,7 @@ class Alignment:
 
     @property
     def yaw_deg(self) -> float:
-        return float(np.degrees(np.arctan2(self.R[1, 0], self.R[0, 0])))
+        return float(np.degrees(so3.yaw_pitch_roll(self.R)[0]))
 
     def as_dict(self) -> dict:
         return {"method": self.method, "rotation": self.R.tolist(), "translation_m": self.t.tolist(),

@@ -44,14 +44,6 @@ def segment_ends(dist: np.ndarray, length: float, max_deviation: float) -> np.nd
     return np.where(ok, best, -1)
 
 
-def yaw_pitch_roll(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Z-Y-X Euler angles (rad) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    pitch = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
-    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
-    return yaw, pitch, roll
-
-
 def segment_errors(p_est, R_est, p_gt, R_gt, length: float, max_deviation: float = 0.2,
                    align: str = "posyaw", dist: np.ndarray | None = None) -> dict:
     """Errors of every sub-trajectory of `length` metres: arrays trans_m, trans_percent, rot_deg,
@@ -72,7 +64,7 @@ def segment_errors(p_est, R_est, p_gt, R_gt, length: float, max_deviation: float
     trans = np.linalg.norm(dp, axis=1)
     R_err = np.swapaxes(R_gt[c], 1, 2) @ R_end  # rotation of E = inv(T_gt,c) T'_est,c
     rot = np.degrees(np.linalg.norm(so3.log(R_err), axis=1))
-    yaw, pitch, roll = yaw_pitch_roll(R_end @ np.swapaxes(R_gt[c], 1, 2))  # the same error, world frame
+    yaw, pitch, roll = so3.yaw_pitch_roll(R_end @ np.swapaxes(R_gt[c], 1, 2))  # the same error, world frame
     return {"length_m": float(length), "num_starts": int(len(dist)), "num_matched": int(len(i)),
             "num_unmatched": int(len(dist) - len(i)), "start_ids": i, "end_ids": c,
             "trans_m": trans, "trans_percent": trans / length * 100.0, "rot_deg": rot,

@@ -26,9 +26,9 @@ def state_errors(est: States, gt: States, alignment: Alignment, max_diff_s: floa
     dba = est.ba[keep] - _interp(t, gt.t_s, gt.ba)
     return {
         "num_states": int(keep.sum()),
-        "velocity_rmse_m_s": float(np.sqrt(np.mean(np.sum(dv ** 2, axis=1)))),
-        "gyro_bias_rmse_rad_s": float(np.sqrt(np.mean(np.sum(dbg ** 2, axis=1)))),
-        "acc_bias_rmse_m_s2": float(np.sqrt(np.mean(np.sum(dba ** 2, axis=1)))),
+        "velocity_rmse_m_s": summary(np.linalg.norm(dv, axis=1))["rmse"],
+        "gyro_bias_rmse_rad_s": summary(np.linalg.norm(dbg, axis=1))["rmse"],
+        "acc_bias_rmse_m_s2": summary(np.linalg.norm(dba, axis=1))["rmse"],
         "gyro_bias_rmse_per_axis_rad_s": np.sqrt(np.mean(dbg ** 2, axis=0)).tolist(),
         "acc_bias_rmse_per_axis_m_s2": np.sqrt(np.mean(dba ** 2, axis=0)).tolist(),
         "gyro_bias_final_error_rad_s": dbg[-1].tolist(),
