@@ -10,7 +10,8 @@
 * references in the same process: iSAM2 with GTSAM's native ImuFactor; iSAM2 with smart factors
   grown in place and announced by ISAM2UpdateParams.newAffectedKeys (vision.growth = affected-keys)
   instead of remove + re-add (the default, replace);
-  iSAM2 checking relinearisation at every update (relinearize_skip = 1);
+  iSAM2 checking relinearisation at every update (relinearize_skip = 1); iSAM2 checking every
+  variable, not only the top of the Bayes tree (partial_relinearization_check = false);
 * batch Levenberg-Marquardt over the whole graph, re-solved at every keyframe (warm-started):
   its time grows with the trajectory.
 
@@ -66,6 +67,8 @@ def main() -> None:
         "iSAM2, GTSAM ImuFactor": OptimizeConfig(imu_factor="gtsam"),
         "iSAM2, smart factors newAffectedKeys": load_config(OptimizeConfig, None, ["vision.growth=affected-keys"]),
         "iSAM2, relinearize_skip=1": load_config(OptimizeConfig, None, ["isam2.relinearize_skip=1"]),
+        "iSAM2, full relinearisation check": load_config(OptimizeConfig, None,
+                                                         ["isam2.partial_relinearization_check=false"]),
     }
     rows, curves, relin_mask = [], {}, {}
     for name, cfg in variants.items():
@@ -90,14 +93,14 @@ def main() -> None:
           f"-> ratio to target {default[1] / 10.0:.2f} ({'PASS' if default[1] <= 10 else 'FAIL'})")
     print(f"target: flat, last 50 / updates 50-100 <= 1.5: measured {default[4]:.2f} "
           f"({'PASS' if default[4] <= 1.5 else 'FAIL'})")
-    ms0 = curves["iSAM2, our CustomFactor (default)"]
-    mask = relin_mask["iSAM2, our CustomFactor (default)"]
-    idx = np.arange(len(ms0))
-    early_r = ms0[mask & (idx >= 50) & (idx < 100)]
-    late_r = ms0[mask & (idx >= len(ms0) - 50)]
-    print(f"default: mean {ms0.mean():.2f} ms, p95 {np.percentile(ms0, 95):.2f} ms, max {ms0.max():.1f} ms; "
-          f"{int(mask.sum())} updates relinearised (every relinearize_skip-th checks) and these grow: median "
-          f"{np.median(early_r):.1f} ms in updates 50-100, {np.median(late_r):.1f} ms in the last 50")
+    for name in ("iSAM2, our CustomFactor (default)", "iSAM2, full relinearisation check"):
+        ms0, mask = curves[name], relin_mask[name]
+        idx = np.arange(len(ms0))
+        early_r = ms0[mask & (idx >= 50) & (idx < 100)]
+        late_r = ms0[mask & (idx >= len(ms0) - 50)]
+        print(f"{name}: mean {ms0.mean():.2f} ms, p95 {np.percentile(ms0, 95):.2f} ms, max {ms0.max():.1f} ms; "
+              f"{int(mask.sum())} updates relinearised (every relinearize_skip-th checks): median "
+              f"{np.median(early_r):.1f} ms in updates 50-100, {np.median(late_r):.1f} ms in the last 50")
     print(f"reference GTSAM ImuFactor / ours median: {rows[1][1] / default[1]:.2f}; "
           f"newAffectedKeys / replace: {rows[2][1] / default[1]:.2f}; skip 1 / skip 10: {rows[3][1] / default[1]:.2f}")
     bk, bms = batch.timing_keyframe, batch.timing_update_ms

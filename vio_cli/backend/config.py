@@ -106,7 +106,10 @@ class Isam2Config:
     # wildfire): without it, reading the newest state re-solves the whole trajectory each step
     wildfire_threshold: float = 0.01
     # only check the top of the Bayes tree for variables to relinearise
-    partial_relinearization_check: bool = False
+    # (the updates that check, every relinearize_skip-th, otherwise relinearise more of the past as
+    # the trajectory grows: paper scenario seed 0, median of those updates 48 -> 228 ms from updates
+    # 50-100 to the last 50; with the partial check 51 -> 63 ms, at the same accuracy)
+    partial_relinearization_check: bool = True
 
     def validate(self) -> None:
         if not self.wildfire_threshold >= 0:
