@@ -12,6 +12,8 @@
   instead of remove + re-add (the default, replace);
   iSAM2 checking relinearisation at every update (relinearize_skip = 1); iSAM2 checking every
   variable, not only the top of the Bayes tree (partial_relinearization_check = false);
+  and configs/optimize_local_map.yaml (landmarks seen again within 50 keyframes rejoin their
+  factor), against the same targets;
 * batch Levenberg-Marquardt over the whole graph, re-solved at every keyframe (warm-started):
   its time grows with the trajectory.
 
@@ -38,6 +40,7 @@ from vio_cli.simulation.dataset import simulate_dataset
 
 COMMAND = "python benchmarks/bench_optimize.py"
 OUT = Path(__file__).resolve().parent / "out" / "bench_optimize.png"
+LOCAL_MAP = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
 
 
 def isam2_times(problem, cfg: OptimizeConfig, runs: int):
@@ -69,6 +72,7 @@ def main() -> None:
         "iSAM2, relinearize_skip=1": load_config(OptimizeConfig, None, ["isam2.relinearize_skip=1"]),
         "iSAM2, full relinearisation check": load_config(OptimizeConfig, None,
                                                          ["isam2.partial_relinearization_check=false"]),
+        "iSAM2, local map (optimize_local_map)": load_config(OptimizeConfig, LOCAL_MAP),
     }
     rows, curves, relin_mask = [], {}, {}
     for name, cfg in variants.items():
@@ -93,6 +97,9 @@ def main() -> None:
           f"-> ratio to target {default[1] / 10.0:.2f} ({'PASS' if default[1] <= 10 else 'FAIL'})")
     print(f"target: flat, last 50 / updates 50-100 <= 1.5: measured {default[4]:.2f} "
           f"({'PASS' if default[4] <= 1.5 else 'FAIL'})")
+    lm = rows[5]
+    print(f"local map (ATE {lm[6]:.4f} m): median {lm[1]:.2f} ms ({'PASS' if lm[1] <= 10 else 'FAIL'}), "
+          f"flat {lm[4]:.2f} ({'PASS' if lm[4] <= 1.5 else 'FAIL'})")
     for name in ("iSAM2, our CustomFactor (default)", "iSAM2, full relinearisation check"):
         ms0, mask = curves[name], relin_mask[name]
         idx = np.arange(len(ms0))

@@ -12,8 +12,8 @@ newly visible landmarks farthest from the tracked ones (camera.new_feature_selec
 issue's prototype). Its feature ids are landmark ids, so a landmark seen again a lap later could
 continue "its track": by default (vision.max_track_gap = 5) such a re-observation starts a new
 factor (odometry, constant-time updates); --local-map uses configs/optimize_local_map.yaml
-(one factor per landmark over its last 50 keyframes: each lap tied to the previous one; update
-time grows), on the simulated IMU with HESSIAN + CHOLESKY (same estimate, 8x faster than QR).
+(one factor per landmark over its last 50 keyframes: each lap tied to the previous one), with
+JACOBIAN_SVD + QR for the real IMU (--real).
 
 Run: python benchmarks/study_accuracy.py [--seeds 0 1 2 3 4] [--no-batch] [--local-map] [--random-features]
      python benchmarks/study_accuracy.py --real ../shared/data/euroc_v1_02_imu
@@ -36,7 +36,7 @@ from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording
 
 COMMAND = "python benchmarks/study_accuracy.py"
 LOCAL_MAP = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
-SIMULATED_IMU_SPEEDUP = ["vision.linearization_mode=HESSIAN", "isam2.factorization=CHOLESKY"]
+REAL_IMU = ["vision.linearization_mode=JACOBIAN_SVD", "isam2.factorization=QR"]  # CHOLESKY fails on EuRoC's IMU
 
 
 def row(label: str, a: dict, seconds: float) -> str:
@@ -55,7 +55,7 @@ def run(problem, ds, cfg):
 
 def paper_scenario(seeds, batch: bool, local_map: bool, random_features: bool) -> None:
     path = LOCAL_MAP if local_map else None
-    sets = SIMULATED_IMU_SPEEDUP if local_map else []
+    sets = []
     cfg = load_config(OptimizeConfig, path, sets)
     sim = load_config(SimulationConfig, None, ["camera.new_feature_selection=random"] if random_features else [])
     print(f"paper scenario (new features: {sim.camera.new_feature_selection}), --init groundtruth, "
@@ -92,7 +92,8 @@ def real_imu(dataset: str) -> None:
     problem = problem_from_simulation(ds)
     print(HEADER)
     for label, path, sets in (("iSAM2 defaults (odometry)", None, []), ("batch LM defaults", None, ["solver=batch"]),
-                              ("iSAM2 local map", LOCAL_MAP, []), ("batch LM local map", LOCAL_MAP, ["solver=batch"])):
+                              ("iSAM2 local map", LOCAL_MAP, REAL_IMU),
+                              ("batch LM local map", LOCAL_MAP, REAL_IMU + ["solver=batch"])):
         res, a, sec = run(problem, ds, load_config(OptimizeConfig, path, sets))
         print(row(label, a, sec), flush=True)
         gt = ds.groundtruth

@@ -169,14 +169,16 @@ def test_indeterminant_system_names_the_variable(run30):
 def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     """EuRoC V1_02's real IMU and ground truth, tracks synthesised along it (vio simulate --from).
     Measured (seed 0): defaults (odometry) ATE 0.051 m (seeds 1, 2: 0.047, 0.055); with the local map
-    of configs/optimize_local_map.yaml 0.021 m (target < 0.05 m), final gyro bias error 3.6e-4 rad/s,
-    accel 1.0e-2 m/s^2 (against the GT biases of the EuRoC estimate)."""
+    of configs/optimize_local_map.yaml (with QR) 0.028 m (seeds 1, 2: 0.020, 0.041; target < 0.05 m),
+    final gyro bias error 3.6e-4 rad/s, accel 0.9e-2 m/s^2 (against the GT biases of the EuRoC
+    estimate)."""
     from vio_cli.simulation.dataset import simulate_from_recording
 
     ds = simulate_from_recording(euroc_v1_02_imu, SimulationConfig(), 0)
     problem = problem_from_simulation(ds)
-    a = accuracy(optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG)), ds)
-    assert a["trans_rmse_m"] < 0.03
+    real_imu = ["vision.linearization_mode=JACOBIAN_SVD", "isam2.factorization=QR"]  # see the preset's comment
+    a = accuracy(optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG, real_imu)), ds)
+    assert a["trans_rmse_m"] < 0.035
     assert a["bias_gyro_error"] < 7e-4
     assert a["bias_acc_error"] < 0.02
     assert accuracy(optimize(problem, OptimizeConfig()), ds)["trans_rmse_m"] < 0.065
@@ -186,9 +188,7 @@ def test_local_map_ties_laps_together(run30):
     """30 s = 1.6 laps of the circle: with configs/optimize_local_map.yaml a landmark seen again a lap
     later rejoins its factor. Measured: ATE 0.013 m against 0.096 m for odometry (the defaults)."""
     problem, ds, res = run30
-    cfg = load_config(OptimizeConfig, LOCAL_MAP_CONFIG, ["vision.linearization_mode=HESSIAN",
-                                                         "isam2.factorization=CHOLESKY"])
-    local = optimize(problem, cfg)
+    local = optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG))
     assert ate(local, ds)["trans_rmse_m"] < 0.3 * ate(res, ds)["trans_rmse_m"]
     assert local.stats["smart_factors"] < res.stats["smart_factors"]  # fewer, longer factors
 

@@ -171,7 +171,14 @@ class _GraphBuilder:
         vis = self.cfg.vision
         for fid, uv in zip(*self.obs[i]):
             tr = self.tracks.get(int(fid))
-            if tr is None or (vis.max_track_gap > 0 and i - tr.obs[-1][0] > vis.max_track_gap):
+            # local map: a factor holding an observation older than the span (its track was seen
+            # again after a gap) stays in the graph as it is and the track starts afresh. Replacing
+            # it would mark its oldest keyframe, up to the start of the trajectory, and make iSAM2
+            # re-eliminate everything since (update time growing along the trajectory); growing a
+            # track without gaps marks keyframes of the last max_track_span only.
+            stale = (vis.max_track_span > 0 and tr is not None and tr.factor is not None
+                     and tr.obs[0][0] < i - vis.max_track_span)
+            if tr is None or (vis.max_track_gap > 0 and i - tr.obs[-1][0] > vis.max_track_gap) or stale:
                 tr = self.tracks[int(fid)] = _Track([])  # a new track; the old factor stays as it is
             tr.obs.append((i, uv))
             dropped = vis.max_track_span > 0 and tr.obs[0][0] <= i - vis.max_track_span
@@ -261,6 +268,24 @@ def isam2_params(cfg: OptimizeConfig) -> gtsam.ISAM2Params:
     return params
 
 
+def local_map_ordering(i: int, span: int) -> gtsam.KeyGroupMap:
+    """ISAM2UpdateParams.constrainedKeys for keyframe i with a local map (vision.max_track_span =
+    span > 0): the re-eliminated variables in coarse time order, those older than the span first
+    (group 0, the default of unlisted keys), then the older half of the span, the newer half, the
+    new state last. iSAM2's own constraint (only the keys of new and removed factors last, the
+    rest free for CCOLAMD) lets a recent variable that is re-eliminated but not observed sink below
+    older ones, and the next update observing it re-eliminates those too. Measured on the paper
+    scenario (seeds 0, 1): a median of 100-104 variables re-eliminated per update in laps 4-6
+    instead of 86-87, and the update time of the last 50 keyframes 3x that of keyframes 50-100
+    instead of 1.4-1.5x. iSAM2 drops the keys it does not re-eliminate from these groups."""
+    groups = gtsam.KeyGroupMap()
+    for k in range(max(0, i - span), i + 1):
+        group = 3 if k == i else 2 if 2 * (i - k) < span else 1
+        for key in (X(k), V(k), B(k)):
+            groups.insert2(key, group)
+    return groups
+
+
 ProgressFn = Callable[[int, int], None]
 
 
@@ -290,6 +315,7 @@ def _run_isam2(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
     newest_cov, newest_pose, covariance_ms = [], [], []
     num_factors = 0
     latest = None
+    span = cfg.vision.max_track_span
     for i in range(n):
         factors, values, grown, new_smart, replaced = builder.keyframe(i, latest)
         graph = gtsam.NonlinearFactorGraph()
@@ -303,6 +329,8 @@ def _run_isam2(builder: _GraphBuilder, cfg: OptimizeConfig, n: int, progress) ->
             up.newAffectedKeys = affected
         if replaced:
             up.removeFactorIndices = replaced
+        if span > 0 and i > 0:
+            up.constrainedKeys = local_map_ordering(i, span)
         where = f"keyframe {i} (t = {kf_t[i]} ns)"
         t0 = time.perf_counter()
         try:

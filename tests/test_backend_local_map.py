@@ -1,0 +1,77 @@
+"""The local map (vision.max_track_gap = 0, vision.max_track_span = S) keeps iSAM2's work per
+update bounded: replacing a grown factor marks keyframes of the last S only, the re-eliminated
+variables are ordered old-first, and the number re-eliminated per update stays flat along the
+paper's 120 m circle (update time itself is benchmarks/, not tests)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import gtsam
+import numpy as np
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.factors import B, V, X, make_bias
+from vio_cli.backend.simulated import accuracy, problem_from_simulation
+from vio_cli.backend.smoother import _GraphBuilder, local_map_ordering, optimize
+from vio_cli.config import load_config
+from vio_cli.simulation.config import SimulationConfig
+from vio_cli.simulation.dataset import simulate_dataset
+
+LOCAL_MAP = ["vision.max_track_gap=0", "vision.max_track_span=50"]
+LOCAL_MAP_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
+
+
+def _keyframe_indices(factor) -> list[int]:
+    return [gtsam.Symbol(k).index() for k in factor.keys()]
+
+
+def test_replaced_factors_reach_back_one_span_only():
+    """A landmark seen again after a gap, while its factor still holds views older than the span,
+    starts a new factor and leaves the old one in the graph. Replacing that old factor instead
+    would mark its oldest keyframe: measured before this rule, replaced factors reached 54
+    keyframes back on these 75 keyframes, and 283 (the start) by the end of the 120 m run."""
+    cfg = SimulationConfig()
+    ds = simulate_dataset(replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=30.0)), 0)
+    span = 50
+    builder = _GraphBuilder(problem_from_simulation(ds), load_config(OptimizeConfig, None, LOCAL_MAP))
+    gt = ds.groundtruth
+    deepest, restarted, replaced_total = 0, 0, 0
+    for i in range(len(builder.kf_t)):
+        j = int(np.searchsorted(gt.t_ns, builder.kf_t[i]))
+        latest = (gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
+        factors_before = dict(builder.smart_factors)  # holds the objects: their ids stay unique
+        tracks_before = dict(builder.tracks)
+        _, _, _, _, replaced = builder.keyframe(i, latest)
+        replaced_total += len(replaced)
+        for key, factor in factors_before.items():
+            if key not in builder.smart_factors:  # removed from the graph at keyframe i
+                deepest = max(deepest, i - min(_keyframe_indices(factor)))
+        for fid, track in tracks_before.items():
+            if builder.tracks[fid] is not track and id(track.factor) in builder.smart_factors:
+                restarted += 1
+    assert replaced_total > 1000  # tracks do grow (their factors are replaced) ...
+    assert deepest == span  # ... reaching back exactly one span: the oldest view being dropped
+    assert restarted > 0  # and the rule did apply: some landmarks came back after a gap
+
+
+def test_local_map_ordering_puts_old_keyframes_first():
+    groups = local_map_ordering(100, 50)
+    assert groups.size() == 3 * 51  # keyframes 50..100; older ones default to group 0
+    assert [groups.at(X(k)) for k in (100, 99, 76, 75, 50)] == [3, 2, 2, 1, 1]
+    assert groups.at(V(100)) == 3 and groups.at(B(60)) == 1
+    assert local_map_ordering(3, 50).size() == 12  # keyframes 0..3 at the start
+
+
+def test_reelimination_stays_flat_along_the_circle():
+    """Paper scenario, seed 0 (293 keyframes, 6 laps), configs/optimize_local_map.yaml. Measured,
+    median variables re-eliminated per update in keyframes 50-100 / the last 50: 84 / 86 (without
+    the two rules: 68 / 238, the update time growing from 3 ms to 38 ms)."""
+    ds = simulate_dataset(SimulationConfig(), 0)
+    res = optimize(problem_from_simulation(ds), load_config(OptimizeConfig, LOCAL_MAP_CONFIG))
+    reelim = res.stats["variables_reeliminated"]
+    lap2, last = np.median(reelim[50:100]), np.median(reelim[-50:])
+    assert 60 < lap2 and last < 1.15 * lap2
+    assert last < 3 * 51  # the states of one span
+    assert accuracy(res, ds)["trans_rmse_percent"] < 0.06  # measured 0.036 %
