@@ -10,8 +10,8 @@
 * references in the same process: iSAM2 with GTSAM's native ImuFactor; iSAM2 with smart factors
   grown in place and announced by ISAM2UpdateParams.newAffectedKeys (vision.growth = affected-keys)
   instead of remove + re-add (the default, replace);
-  iSAM2 checking relinearisation at every update (relinearize_skip = 1); iSAM2 checking every
-  variable, not only the top of the Bayes tree (partial_relinearization_check = false);
+  iSAM2 checking relinearisation at every update (relinearize_skip = 1); iSAM2 checking only the
+  top of the Bayes tree for relinearisation (partial_relinearization_check = true);
   and configs/optimize_local_map.yaml (landmarks seen again within 50 keyframes rejoin their
   factor), against the same targets;
 * batch Levenberg-Marquardt over the whole graph, re-solved at every keyframe (warm-started):
@@ -70,8 +70,8 @@ def main() -> None:
         "iSAM2, GTSAM ImuFactor": OptimizeConfig(imu_factor="gtsam"),
         "iSAM2, smart factors newAffectedKeys": load_config(OptimizeConfig, None, ["vision.growth=affected-keys"]),
         "iSAM2, relinearize_skip=1": load_config(OptimizeConfig, None, ["isam2.relinearize_skip=1"]),
-        "iSAM2, full relinearisation check": load_config(OptimizeConfig, None,
-                                                         ["isam2.partial_relinearization_check=false"]),
+        "iSAM2, partial relinearisation check": load_config(OptimizeConfig, None,
+                                                            ["isam2.partial_relinearization_check=true"]),
         "iSAM2, local map (optimize_local_map)": load_config(OptimizeConfig, LOCAL_MAP),
     }
     rows, curves, relin_mask = [], {}, {}
@@ -100,7 +100,7 @@ def main() -> None:
     lm = rows[5]
     print(f"local map (ATE {lm[6]:.4f} m): median {lm[1]:.2f} ms ({'PASS' if lm[1] <= 10 else 'FAIL'}), "
           f"flat {lm[4]:.2f} ({'PASS' if lm[4] <= 1.5 else 'FAIL'})")
-    for name in ("iSAM2, our CustomFactor (default)", "iSAM2, full relinearisation check"):
+    for name in ("iSAM2, our CustomFactor (default)", "iSAM2, partial relinearisation check"):
         ms0, mask = curves[name], relin_mask[name]
         idx = np.arange(len(ms0))
         early_r = ms0[mask & (idx >= 50) & (idx < 100)]

@@ -34,7 +34,7 @@ isam2:
   extra_iterations: 0    # further isam.update() calls per keyframe without new factors
   factorization: QR      # QR (robust on real IMU noise levels) | CHOLESKY (needs well-conditioned problems)
   wildfire_threshold: 0.01 # back-substitution stops where the solution changed less than this
-  partial_relinearization_check: true  # only the top of the Bayes tree: bounds the relinearising updates
+  partial_relinearization_check: false # true: only the top of the Bayes tree (bounded relinearising updates, less flat others)
 
 batch:
   max_iterations: 100

@@ -11,8 +11,11 @@
 vision:
   max_track_gap: 0       # never split a landmark's observations on a gap ...
   max_track_span: 50     # ... but keep only those of the last 50 keyframes in its factor
-  linearization_mode: HESSIAN   # with CHOLESKY: ~6x faster than JACOBIAN_SVD + QR on these dense laps
+  linearization_mode: HESSIAN   # with CHOLESKY: ~7x faster than JACOBIAN_SVD + QR on these dense laps
 isam2:
   factorization: CHOLESKY
+  relinearize_skip: 5    # lap-to-lap corrections move older states; checking twice as often keeps iSAM2
+                         # at batch LM's accuracy and the update time flat (paper scenario, seed 0:
+                         # 0.031 %, batch 0.030 %, updates 7.0 -> 7.5 ms; at 10: 0.032 %, 4.0 -> 6.2 ms)
 # A real IMU (`vio simulate --from` a EuRoC recording) makes CHOLESKY meet an indeterminate system;
 # there use the robust pair: --set isam2.factorization=QR --set vision.linearization_mode=JACOBIAN_SVD

@@ -169,8 +169,8 @@ def test_indeterminant_system_names_the_variable(run30):
 def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     """EuRoC V1_02's real IMU and ground truth, tracks synthesised along it (vio simulate --from).
     Measured (seed 0): defaults (odometry) ATE 0.051 m (seeds 1, 2: 0.047, 0.055); with the local map
-    of configs/optimize_local_map.yaml (with QR) 0.028 m (seeds 1, 2: 0.020, 0.041; target < 0.05 m),
-    final gyro bias error 3.6e-4 rad/s, accel 0.9e-2 m/s^2 (against the GT biases of the EuRoC
+    of configs/optimize_local_map.yaml (with QR) 0.021 m (seeds 1, 2: 0.020, 0.021; target < 0.05 m),
+    final gyro bias error 3.6e-4 rad/s, accel 1.1e-2 m/s^2 (against the GT biases of the EuRoC
     estimate)."""
     from vio_cli.simulation.dataset import simulate_from_recording
 
@@ -178,7 +178,7 @@ def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     problem = problem_from_simulation(ds)
     real_imu = ["vision.linearization_mode=JACOBIAN_SVD", "isam2.factorization=QR"]  # see the preset's comment
     a = accuracy(optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG, real_imu)), ds)
-    assert a["trans_rmse_m"] < 0.035
+    assert a["trans_rmse_m"] < 0.03
     assert a["bias_gyro_error"] < 7e-4
     assert a["bias_acc_error"] < 0.02
     assert accuracy(optimize(problem, OptimizeConfig()), ds)["trans_rmse_m"] < 0.065

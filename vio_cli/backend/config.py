@@ -105,11 +105,11 @@ class Isam2Config:
     # back-substitution stops at cliques whose solution changed less than this (Gauss-Newton
     # wildfire): without it, reading the newest state re-solves the whole trajectory each step
     wildfire_threshold: float = 0.01
-    # only check the top of the Bayes tree for variables to relinearise
-    # (the updates that check, every relinearize_skip-th, otherwise relinearise more of the past as
-    # the trajectory grows: paper scenario seed 0, median of those updates 48 -> 228 ms from updates
-    # 50-100 to the last 50; with the partial check 51 -> 63 ms, at the same accuracy)
-    partial_relinearization_check: bool = True
+    # only check the top of the Bayes tree for variables to relinearise. It bounds the updates that
+    # check (every relinearize_skip-th; paper scenario seed 0, their median from updates 50-100 to
+    # the last 50: 48 -> 228 ms with the full check, 51 -> 63 ms partial, same accuracy) but the
+    # other updates then grow (median 1.8 -> 3.2 ms against 1.8 -> 2.5 ms: benchmarks/bench_optimize.py)
+    partial_relinearization_check: bool = False
 
     def validate(self) -> None:
         if not self.wildfire_threshold >= 0:
