@@ -30,6 +30,8 @@ from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
 
+from bench_optimize import flatness  # the same figures as the iSAM2 benchmark (run from the repo root)
+
 COMMAND = "python benchmarks/bench_fixed_lag.py"
 
 
@@ -41,11 +43,6 @@ def timed_runs(problem, cfg: OptimizeConfig, runs: int):
         walls.append(time.perf_counter() - t0)
         per_run.append(result.timing_update_ms)
     return np.median(np.array(per_run), axis=0), float(np.median(walls)), result
-
-
-def flatness(ms: np.ndarray) -> tuple[float, float, float, float]:
-    early, late = float(np.median(ms[50:100])), float(np.median(ms[-50:]))
-    return float(np.median(ms)), early, late, late / early
 
 
 def main() -> None:

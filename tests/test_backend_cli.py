@@ -18,15 +18,12 @@ from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.evaluation.absolute import absolute_trajectory_error
 from vio_cli.evaluation.readers import load_estimate
-from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegrated import save_preintegrated
-from vio_cli.imu.preintegration import preintegrate_intervals
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import read_groundtruth, read_groundtruth_csv, read_imu
 from vio_cli.io.tracks import read_tracks, write_tracks
 from vio_cli.io.tum import TumTrajectory, read_tum
-from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.dataset import simulate_dataset, write_dataset
+
+from simdata import write_optimize_inputs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -34,16 +31,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def sim_folder(tmp_path_factory):
     """A 10 s simulated dataset (paper scenario) and its preintegrated intervals."""
-    root = tmp_path_factory.mktemp("sim")
-    cfg = SimulationConfig()
-    cfg = replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=10.0))
-    ds = simulate_dataset(cfg, 3)
-    data = write_dataset(ds, root / "data")
-    kt = ds.keyframe_t_ns
-    pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], np.zeros(3), np.zeros(3),
-                                 ImuNoise.from_sensor(ds.imu_sensor), np.array([0, 0, -9.81]))
-    save_preintegrated(root / "pre.npz", pre)
-    return data, root / "pre.npz", data / "tracks.csv"
+    return write_optimize_inputs(tmp_path_factory.mktemp("sim"), 10.0, 3)[:3]
 
 
 def run(*args):

@@ -20,14 +20,13 @@ from vio_cli.backend.simulated import accuracy, problem_from_simulation
 from vio_cli.backend.smoother import optimize
 from vio_cli.cli.main import cli
 from vio_cli.config import ConfigError, load_config
-from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegrated import save_preintegrated
-from vio_cli.imu.preintegration import preintegrate_intervals
 from vio_cli.io.euroc import read_groundtruth_csv
 from vio_cli.io.tracks import Tracks, read_tracks
 from vio_cli.io.tum import read_tum
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.dataset import simulate_dataset, write_dataset
+from vio_cli.simulation.dataset import simulate_dataset
+
+from simdata import write_optimize_inputs
 
 LAG_S = 3.0
 KEYFRAME_RATE_HZ = 2.5  # the scenario's (configs/simulation.yaml camera.keyframe_rate_hz)
@@ -162,15 +161,7 @@ def test_fixed_lag_rejects_growing_factors_in_place():
 @pytest.fixture(scope="module")
 def sim_folder(tmp_path_factory):
     """A 12 s simulated dataset (paper scenario) on disk and its preintegrated intervals."""
-    root = tmp_path_factory.mktemp("sim")
-    cfg = SimulationConfig()
-    ds = simulate_dataset(replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=12.0)), 2)
-    data = write_dataset(ds, root / "data")
-    kt = ds.keyframe_t_ns
-    pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], np.zeros(3), np.zeros(3),
-                                 ImuNoise.from_sensor(ds.imu_sensor), np.array([0, 0, -9.81]))
-    save_preintegrated(root / "pre.npz", pre)
-    return data, root / "pre.npz", data / "tracks.csv", ds
+    return write_optimize_inputs(tmp_path_factory.mktemp("sim"), 12.0, 2)
 
 
 def run(*args):
