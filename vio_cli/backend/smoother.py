@@ -71,12 +71,12 @@ class OptimizeResult:
     timing_keyframe: np.ndarray  # (U,) keyframe index of each update
     timing_num_factors: np.ndarray  # (U,)
     timing_update_ms: np.ndarray  # (U,)
-    stats: dict = field(default_factory=dict)
     # the real-time ("filtered") view: keyframe i's pose estimate and marginal right after the
     # update that added it, when it was the newest state (the paper's Fig. 8-9 "current pose")
-    pose_cov_newest: np.ndarray | None = None  # (N,6,6)
-    R_newest: np.ndarray | None = None  # (N,3,3)
-    p_newest: np.ndarray | None = None  # (N,3)
+    pose_cov_newest: np.ndarray  # (N,6,6)
+    R_newest: np.ndarray  # (N,3,3)
+    p_newest: np.ndarray  # (N,3)
+    stats: dict = field(default_factory=dict)
 
 
 def keyframe_times(pre: Preintegrated, path: str | None = None) -> np.ndarray:
