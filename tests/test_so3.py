@@ -51,7 +51,10 @@ def test_hat_vee_and_cross_product(a, b):
 @SETTINGS
 @given(rotation_vector)
 def test_log_of_exp_is_identity_below_pi(x):
-    np.testing.assert_allclose(so3.log(so3.exp(x)), x, rtol=1e-12, atol=1e-15)
+    # absolute round-off of Log is a few ulps of the angle, not of each component: near pi a
+    # component of 2.4e-12 came back 1.3e-15 off (hypothesis, x = 3.04 [0.8, 0.6, 8e-13])
+    atol = 8 * np.finfo(float).eps * max(1.0, np.linalg.norm(x))
+    np.testing.assert_allclose(so3.log(so3.exp(x)), x, rtol=1e-12, atol=atol)
 
 
 @SETTINGS
