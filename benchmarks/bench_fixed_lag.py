@@ -10,7 +10,7 @@ default configuration otherwise:
 Per variant, over `--runs` runs: the per-update median of the wall time of each update (solver
 update + reading the newest state; covariances timed apart), the median update, flatness = median
 of the last 50 updates / median of updates 50-100, and the posyaw-aligned position RMSE
-(vio_cli.backend.simulated.accuracy) of the returned trajectory (fixed-lag: each keyframe's estimate
+(vio_cli.studies.simulated_backend.accuracy) of the returned trajectory (fixed-lag: each keyframe's estimate
 when it left the window). The machine is shared: figures move with the load.
 
 Run: python benchmarks/bench_fixed_lag.py [--runs 3] [--lag 5]
@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.simulated import accuracy, problem_from_simulation
-from vio_cli.backend.smoother import optimize
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset

@@ -32,9 +32,9 @@ sys.path.insert(0, str(REPO))
 from vio_cli.cli.main import cli  # noqa: E402
 from vio_cli.config import load_config  # noqa: E402
 from vio_cli.frontend.config import FrontendConfig  # noqa: E402
-from vio_cli.frontend.frames import decode_image, list_frames  # noqa: E402
-from vio_cli.frontend.tracker import track_dataset  # noqa: E402
-from vio_cli.io.euroc import read_camera_sensor  # noqa: E402
+from vio_cli.io.images import decode_image, list_frames  # noqa: E402
+from vio_cli.pipeline.track import track_dataset  # noqa: E402
+from vio_cli.io.dataset import open_dataset  # noqa: E402
 
 REAL = REPO.parent / "shared" / "data" / "euroc_v1_01_static"
 BUDGET_MS = 3.0
@@ -111,9 +111,9 @@ def median_of(runs: list[dict]) -> dict:
 
 
 def bench(name: str, dataset: Path, cfg: FrontendConfig, repeats: int, threads: list[int]) -> None:
-    frames = list_frames(dataset)
+    frames = list_frames(open_dataset(dataset).camera_frames())
     images = [decode_image(p) for p in frames.paths]
-    K = read_camera_sensor(dataset).K
+    K = open_dataset(dataset).camera_sensor().K
     print(f"\n== {name}: {dataset} ({len(frames)} frames, {images[0].shape[1]}x{images[0].shape[0]})")
     track_dataset(dataset, cfg)  # warm-up (numba cache, OpenCV init, page cache)
     for n in threads:

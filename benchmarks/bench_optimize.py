@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.simulated import accuracy, problem_from_simulation
-from vio_cli.backend.smoother import optimize
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset

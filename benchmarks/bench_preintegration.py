@@ -26,7 +26,7 @@ import numpy as np
 
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import consecutive_intervals, preintegrate_intervals
-from vio_cli.io.euroc import ImuSamples
+from vio_cli.data import ImuSamples
 
 COMMAND = "python benchmarks/bench_preintegration.py"
 RATE_HZ = 200

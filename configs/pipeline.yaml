@@ -1,7 +1,7 @@
 # `vio run --config configs/pipeline.yaml`: how the stages are chained.
 # Per-stage config files (one parameter file per module), relative to this file;
 # null = the stage's built-in defaults.
-track: euroc.yaml
+track: frontend.yaml
 preintegrate: imu.yaml
 optimize: optimize.yaml
 evaluate: evaluate.yaml

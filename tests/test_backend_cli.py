@@ -13,15 +13,19 @@ from click.testing import CliRunner
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.initialisation import static_state
-from vio_cli.backend.outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_outputs
+from vio_cli.backend.optimize import optimize
+from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_optimize_outputs
+from vio_cli.pipeline.optimize import load_problem, run_info
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.evaluation.absolute import absolute_trajectory_error
 from vio_cli.evaluation.readers import load_estimate
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import read_groundtruth, read_groundtruth_csv, read_imu
+from vio_cli.io.dataset import open_dataset
+from vio_cli.io.euroc import read_groundtruth_csv
 from vio_cli.io.tracks import read_tracks, write_tracks
-from vio_cli.io.tum import TumTrajectory, read_tum
+from vio_cli.data import Trajectory
+from vio_cli.io.tum import read_tum
 
 from simdata import write_optimize_inputs
 
@@ -38,10 +42,6 @@ def run(*args):
     return CliRunner().invoke(cli, ["optimize", *map(str, args)])
 
 
-def test_config_file_spells_out_the_defaults():
-    assert load_config(OptimizeConfig, REPO / "configs" / "optimize.yaml") == OptimizeConfig()
-
-
 def test_outputs_and_formats(sim_folder, tmp_path):
     data, pre, tracks = sim_folder
     out = tmp_path / "out"
@@ -54,7 +54,7 @@ def test_outputs_and_formats(sim_folder, tmp_path):
     states = read_groundtruth_csv(out / "states.csv")
     np.testing.assert_array_equal(states.t_ns, kt)
     np.testing.assert_allclose(states.p, tum.p, atol=1e-8)
-    gt = read_groundtruth(data)
+    gt = open_dataset(data).groundtruth()
     j = np.searchsorted(gt.t_ns, kt)
     assert np.abs(states.p - gt.p[j]).max() < 0.1  # 10 m of flight
     cov = np.loadtxt(out / "covariance.csv", delimiter=",", comments="#")
@@ -99,10 +99,10 @@ def test_outputs_replace_all_or_nothing(sim_folder, tmp_path):
     now = {p.name: p.read_bytes() for p in out.iterdir()}
     (out / "run.yaml").unlink()
     (out / "run.yaml").mkdir()  # the last file cannot be written
-    from vio_cli.backend.run import optimize_dataset
-    res, info = optimize_dataset(data, pre, tracks, OptimizeConfig())
+    problem, inputs = load_problem(data, pre, tracks, OptimizeConfig())
+    res = optimize(problem, OptimizeConfig())
     with pytest.raises(InputError, match="run.yaml"):
-        write_outputs(out, res, info)
+        write_optimize_outputs(out, res, run_info(data, OptimizeConfig(), problem, inputs, res))
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == {k: v for k, v in now.items()
                                                                              if k != "run.yaml"}
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)  # no temporary files
@@ -121,8 +121,8 @@ def test_batch_and_gtsam_factor_from_the_cli(sim_folder, tmp_path):
     b = read_tum(tmp_path / "i" / "trajectory.tum")
     np.testing.assert_array_equal(a.t_s, b.t_s)
     assert np.abs(a.p - b.p).max() < 0.03  # measured 0.018 m over this 10 s run (zero-bias preintegration)
-    gt = read_groundtruth(data)
-    ate = absolute_trajectory_error(a, TumTrajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
+    gt = open_dataset(data).groundtruth()
+    ate = absolute_trajectory_error(a, Trajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
     assert ate["trans_rmse_m"] < 0.05
 
 
@@ -168,7 +168,7 @@ def test_static_init_on_real_still_imu(euroc_v1_01_static):
     """V1_01 (standing MAV, rotors vibrating): roll/pitch put the mean accelerometer direction on
     world up, the gyro bias is the mean rate (EuRoC's estimate for V1_01 is about
     (-0.002, 0.021, 0.076) rad/s, |bg| = 0.079)."""
-    imu = read_imu(euroc_v1_01_static)
+    imu = open_dataset(euroc_v1_01_static).imu()
     s = static_state(imu, int(imu.t_ns[0] + 1e9), OptimizeConfig().static_init)
     assert (s.still_to_ns - s.still_from_ns) * 1e-9 > 4.0  # the first ~5 s are still
     m = (imu.t_ns >= s.still_from_ns) & (imu.t_ns <= s.still_to_ns)
@@ -181,8 +181,8 @@ def test_static_init_on_real_still_imu(euroc_v1_01_static):
 
 def test_static_init_rejects_moving_start_on_real_imu(euroc_v1_02_imu):
     """V1_02: still for the first ~4 s, flying at 10 s."""
-    imu = read_imu(euroc_v1_02_imu)
-    gt = read_groundtruth(euroc_v1_02_imu)
+    imu = open_dataset(euroc_v1_02_imu).imu()
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
     s = static_state(imu, int(imu.t_ns[0]), OptimizeConfig().static_init)
     # measured (-0.0020, 0.0192, 0.0774) vs the EuRoC estimate (-0.0022, 0.0207, 0.0758)
     np.testing.assert_allclose(s.bias_gyro, gt.bg[0], atol=3e-3)

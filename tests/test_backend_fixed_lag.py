@@ -15,13 +15,14 @@ import yaml
 from click.testing import CliRunner
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE
-from vio_cli.backend.simulated import accuracy, problem_from_simulation
-from vio_cli.backend.smoother import optimize
+from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.backend.optimize import optimize
 from vio_cli.cli.main import cli
 from vio_cli.config import ConfigError, load_config
 from vio_cli.io.euroc import read_groundtruth_csv
-from vio_cli.io.tracks import Tracks, read_tracks
+from vio_cli.data import Tracks
+from vio_cli.io.tracks import read_tracks
 from vio_cli.io.tum import read_tum
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset

@@ -13,8 +13,10 @@ import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.factors import B, V, X, make_bias
-from vio_cli.backend.simulated import accuracy, problem_from_simulation
-from vio_cli.backend.smoother import _GraphBuilder, local_map_ordering, optimize
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.backend.graph import GraphBuilder, KeyframeState
+from vio_cli.backend.optimize import optimize
+from vio_cli.backend.solvers.isam2 import local_map_ordering
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
@@ -35,21 +37,21 @@ def test_replaced_factors_reach_back_one_span_only():
     cfg = SimulationConfig()
     ds = simulate_dataset(replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=30.0)), 0)
     span = 50
-    builder = _GraphBuilder(problem_from_simulation(ds), load_config(OptimizeConfig, None, LOCAL_MAP))
+    builder = GraphBuilder(problem_from_simulation(ds), load_config(OptimizeConfig, None, LOCAL_MAP))
     gt = ds.groundtruth
     deepest, restarted, replaced_total = 0, 0, 0
-    for i in range(len(builder.kf_t)):
-        j = int(np.searchsorted(gt.t_ns, builder.kf_t[i]))
-        latest = (gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
-        factors_before = dict(builder.smart_factors)  # holds the objects: their ids stay unique
+    for i in range(builder.num_keyframes):
+        j = int(np.searchsorted(gt.t_ns, builder.keyframe_times[i]))
+        latest = KeyframeState(gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
+        factors_before = dict(builder.vision_factors)  # holds the objects: their ids stay unique
         tracks_before = dict(builder.tracks)
-        _, _, _, _, replaced = builder.keyframe(i, latest)
-        replaced_total += len(replaced)
+        update = builder.keyframe(i, latest)
+        replaced_total += len(update.removed_slots)
         for key, factor in factors_before.items():
-            if key not in builder.smart_factors:  # removed from the graph at keyframe i
+            if key not in builder.vision_factors:  # removed from the graph at keyframe i
                 deepest = max(deepest, i - min(_keyframe_indices(factor)))
         for fid, track in tracks_before.items():
-            if builder.tracks[fid] is not track and id(track.factor) in builder.smart_factors:
+            if builder.tracks[fid] is not track and id(track.factor) in builder.vision_factors:
                 restarted += 1
     assert replaced_total > 1000  # tracks do grow (their factors are replaced) ...
     assert deepest == span  # ... reaching back exactly one span: the oldest view being dropped

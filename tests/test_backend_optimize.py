@@ -14,12 +14,16 @@ import re
 import numpy as np
 import pytest
 
+import gtsam
+
 from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.factors import make_bias
+from vio_cli.backend.graph import GraphBuilder, KeyframeState
 from vio_cli.backend.errors import BackendError
-from vio_cli.backend.simulated import accuracy, problem_from_simulation
-from vio_cli.backend.smoother import optimize
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
-from vio_cli.io.tracks import Tracks
+from vio_cli.data import Tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
 
@@ -197,23 +201,17 @@ def test_track_span_bounds_every_factor():
     """vision.max_track_span = S: a factor holds observations of the last S keyframes only (older
     views are dropped as it grows), while a landmark re-observed within S keyframes links to its
     earlier views."""
-    from vio_cli.backend.smoother import _GraphBuilder
-
     problem, ds = simulated_problem(30.0, seed=1)
     span = 45  # keyframes; one lap is 47
     cfg = load_config(OptimizeConfig, None, ["vision.max_track_gap=0", f"vision.max_track_span={span}"])
-    builder = _GraphBuilder(problem, cfg)
+    builder = GraphBuilder(problem, cfg)
     gt = ds.groundtruth
-    import gtsam
-
-    from vio_cli.backend.factors import make_bias
     widest, removed = 0, 0
-    for i in range(len(builder.kf_t)):
-        j = int(np.searchsorted(gt.t_ns, builder.kf_t[i]))
-        latest = (gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
-        _, _, _, _, replaced = builder.keyframe(i, latest)
-        removed += len(replaced)
-        for f in builder.smart_factors.values():
+    for i in range(builder.num_keyframes):
+        j = int(np.searchsorted(gt.t_ns, builder.keyframe_times[i]))
+        latest = KeyframeState(gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
+        removed += len(builder.keyframe(i, latest).removed_slots)
+        for f in builder.vision_factors.values():
             keys = [gtsam.Symbol(k).index() for k in f.keys()]
             assert max(keys) - min(keys) < span
             widest = max(widest, max(keys) - min(keys))

@@ -16,8 +16,8 @@ import numpy as np
 from vio_cli.backend.initialisation import InitialState
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import preintegrate_intervals
-from vio_cli.io.euroc import CameraSensor, GroundTruth, ImuSamples
-from vio_cli.io.tracks import Tracks
+from vio_cli.data import CameraSensor, GroundTruth, ImuSamples
+from vio_cli.data import Tracks
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 
 GRAVITY = 9.81

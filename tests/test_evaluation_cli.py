@@ -14,7 +14,8 @@ from scipy.stats import chi2
 from vio_cli.cli.main import cli
 from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.io.euroc import GroundTruth, format_groundtruth_csv
+from vio_cli.data import GroundTruth
+from vio_cli.io.euroc import format_groundtruth_csv
 from vio_cli.io.tum import format_tum
 
 N = 401

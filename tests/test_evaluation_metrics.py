@@ -10,7 +10,8 @@ import pytest
 from scipy.stats import chi2
 
 from vio_cli.config import load_config
-from vio_cli.evaluation import Estimate, EvaluateConfig, GroundTruthTrajectory, PoseCovariances, evaluate
+from vio_cli.data import PoseCovariances
+from vio_cli.evaluation import Estimate, EvaluateConfig, GroundTruthTrajectory, evaluate
 from vio_cli.evaluation import absolute_trajectory_error
 from vio_cli.evaluation.config import AssociationConfig, NeesConfig, RelativeErrorConfig
 from vio_cli.evaluation.data import pose_trajectory
@@ -23,10 +24,6 @@ REPO = Path(__file__).resolve().parents[1]
 def Rz(theta):
     theta = np.atleast_1d(theta)
     return so3.exp(np.stack([np.zeros_like(theta), np.zeros_like(theta), theta], axis=1))
-
-
-def test_config_yaml_equals_defaults():
-    assert load_config(EvaluateConfig, REPO / "configs" / "evaluate.yaml") == EvaluateConfig()
 
 
 # --- relative error under a known drift -------------------------------------------------------
@@ -156,7 +153,7 @@ def _monte_carlo(num_runs=50, k=80, seed=5):
 
 
 def _average_nees(gt, runs, cov_scale):
-    ests = [Estimate(traj, f"run{n}", "synthetic", covariances=PoseCovariances(t, cov * cov_scale))
+    ests = [Estimate(traj, f"run{n}", "synthetic", covariances=PoseCovariances(np.round(t * 1e9).astype(np.int64), cov * cov_scale))
             for n, (traj, t, cov) in enumerate(runs)]
     cfg = EvaluateConfig(align="none", nees=NeesConfig(align="none"))
     return evaluate(ests, gt, cfg)["nees_average"]
@@ -235,13 +232,13 @@ def test_partial_overlap_is_evaluated_and_said():
 
 
 def test_absolute_trajectory_error_accepts_the_project_trajectory_types(euroc_v1_02_imu):
-    """The optimizer's tests call it with a TumTrajectory and the EuRoC GroundTruth."""
-    from vio_cli.io.euroc import read_groundtruth
-    from vio_cli.io.tum import TumTrajectory
+    """The optimizer's tests call it with a Trajectory and the EuRoC GroundTruth."""
+    from vio_cli.io.dataset import open_dataset
+    from vio_cli.data import Trajectory
 
-    gt = read_groundtruth(euroc_v1_02_imu)
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
     k = slice(0, None, 20)
-    est = TumTrajectory(t_s=gt.t_ns[k] * 1e-9, p=gt.p[k] + [0.0, 0.0, 0.2], R=gt.R[k])
+    est = Trajectory(t_s=gt.t_ns[k] * 1e-9, p=gt.p[k] + [0.0, 0.0, 0.2], R=gt.R[k])
     m = absolute_trajectory_error(est, gt, align="none")
     assert m["num_poses"] == len(est) and m["trans_rmse_m"] == pytest.approx(0.2) and m["rot_rmse_deg"] < 1e-6
     assert absolute_trajectory_error(est, gt)["trans_rmse_m"] < 1e-9  # posyaw absorbs the offset

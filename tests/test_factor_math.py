@@ -15,9 +15,9 @@ import pytest
 from vio_cli.geometry import so3
 from vio_cli.imu import factor_math as fm
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegrated import Preintegrated
+from vio_cli.data import Preintegrated
 from vio_cli.imu.preintegration import preintegrate_intervals
-from vio_cli.io.euroc import ImuSamples
+from vio_cli.data import ImuSamples
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 DT = 0.005  # 200 Hz

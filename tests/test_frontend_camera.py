@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from vio_cli.config import load_config
-from vio_cli.frontend.camera import CameraModel
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.frontend.config import DetectionConfig, FrontendConfig, OutlierConfig
 from vio_cli.frontend.detection import FeatureDetector, grid_cell_index
 from vio_cli.frontend.gyro import body_orientations, camera_rotations_between, static_gyro_bias
 from vio_cli.frontend.outliers import epipolar_line_distance, five_point_ransac, two_point_ransac
 from vio_cli.geometry import so3
-from vio_cli.io.euroc import ImuSamples, read_camera_sensor, read_imu
+from vio_cli.data import ImuSamples
+from vio_cli.io.dataset import open_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -28,11 +29,7 @@ def _pixel_grid(camera: CameraModel, step: int = 16) -> np.ndarray:
 
 @pytest.fixture
 def euroc_camera(euroc_v1_01_static) -> CameraModel:
-    return CameraModel.from_sensor(read_camera_sensor(euroc_v1_01_static))
-
-
-def test_config_yaml_equals_defaults():
-    assert load_config(FrontendConfig, REPO / "configs" / "euroc.yaml") == FrontendConfig()
+    return CameraModel.from_sensor(open_dataset(euroc_v1_01_static).camera_sensor())
 
 
 def test_radtan_round_trip_and_opencv_agreement(euroc_camera):
@@ -79,8 +76,8 @@ def test_infinite_homography_matches_projection(euroc_camera):
     rng = np.random.default_rng(1)
     p_C1 = np.column_stack([rng.uniform(-2, 2, (50, 2)), rng.uniform(3, 6, 50)]) * 1e4  # very far points
     R_C1C2 = so3.exp(np.array([0.03, -0.05, 0.02]))
-    uv1 = cam.project(p_C1)
-    uv2 = cam.project(p_C1 @ R_C1C2)  # p_C2 = R_C1C2^T p_C1
+    uv1, _ = cam.project(p_C1)
+    uv2, _ = cam.project(p_C1 @ R_C1C2)  # p_C2 = R_C1C2^T p_C1
     assert np.abs(cam.rotate_undistorted(uv1, R_C1C2) - uv2).max() < 1e-6
 
 
@@ -101,7 +98,7 @@ def test_gyro_integration_constant_rate_and_extrinsics():
 
 
 def test_static_gyro_bias_real_imu(euroc_v1_01_static):
-    imu = read_imu(euroc_v1_01_static)
+    imu = open_dataset(euroc_v1_01_static).imu()
     bias = static_gyro_bias(imu)
     # the standing MAV's gyro (rotors spinning: 0.08 rad/s of vibration) averages to its bias,
     # EuRoC's V1_01 ground-truth bias is about (-0.002, 0.021, 0.077) rad/s
@@ -117,7 +114,7 @@ def _two_view_scene(rng, n=120, outlier_fraction=0.3):
     R_C1C2 = so3.exp(np.array([0.02, -0.04, 0.01]))
     t_C1C2 = np.array([0.15, 0.02, 0.05])  # camera 2 in camera 1
     p_C2 = (p_C1 - t_C1C2) @ R_C1C2
-    uv1, uv2 = cam.project(p_C1), cam.project(p_C2) + rng.normal(0, 0.2, (n, 2))
+    uv1, uv2 = cam.project(p_C1)[0], cam.project(p_C2)[0] + rng.normal(0, 0.2, (n, 2))
     bad = rng.choice(n, int(outlier_fraction * n), replace=False)
     uv2[bad] += rng.uniform(5, 30, (len(bad), 2)) * rng.choice([-1, 1], (len(bad), 2))
     # an outlier displaced along its epipolar line is undetectable by any two-view test: the

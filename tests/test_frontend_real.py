@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from vio_cli.config import load_config
-from vio_cli.frontend.camera import CameraModel
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.frontend.config import FrontendConfig
-from vio_cli.frontend.frames import decode_image, iter_frames, list_frames
-from vio_cli.frontend.tracker import track_dataset, track_sequence
-from vio_cli.io.euroc import read_camera_sensor
+from vio_cli.io.images import decode_image, iter_frames, list_frames
+from vio_cli.frontend.tracker import track_sequence
+from vio_cli.pipeline.track import track_dataset
+from vio_cli.io.dataset import open_dataset
 
 
 def _image_shift(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -22,8 +23,8 @@ def _image_shift(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _motion_against_image_shift(dataset, obs, min_frames: int = 20):
     """Per track (>= min_frames long): |first-to-last displacement| and its difference from the image shift."""
-    camera = CameraModel.from_sensor(read_camera_sensor(dataset))
-    frames = list_frames(dataset)
+    camera = CameraModel.from_sensor(open_dataset(dataset).camera_sensor())
+    frames = list_frames(open_dataset(dataset).camera_frames())
     images = dict(zip(frames.t_ns.tolist(), frames.paths))
     raw_motion, residual, shifts = [], [], {}
     for fid in np.unique(obs.feature_id):
@@ -84,8 +85,8 @@ def test_static_options_stride_downscale_clahe_shi_tomasi(euroc_v1_01_static):
 
 def test_track_sequence_without_imu_uses_five_point(euroc_v1_01_static):
     """The library entry on decoded frames, no IMU: unaided KLT and the 5-point fallback."""
-    sensor = read_camera_sensor(euroc_v1_01_static)
-    frames = list(iter_frames(list_frames(euroc_v1_01_static), sensor.resolution))[:30]
+    sensor = open_dataset(euroc_v1_01_static).camera_sensor()
+    frames = list(iter_frames(list_frames(open_dataset(euroc_v1_01_static).camera_frames()), sensor.resolution))[:30]
     cfg = load_config(FrontendConfig, None, ["keyframes.max_time_gap_s=0.5"])
     result = track_sequence(frames, CameraModel.from_sensor(sensor), cfg, record_all_frames=True)
     assert len(result.stats) == 30 and result.stats.is_keyframe.sum() == 3  # frames 0, 10, 20

@@ -17,8 +17,8 @@ from click.testing import CliRunner
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig
-from vio_cli.frontend.tracker import track_dataset
-from vio_cli.frontend.simulation_check import ground_truth_errors, track_survival
+from vio_cli.pipeline.track import track_dataset
+from vio_cli.studies.frontend_groundtruth import ground_truth_errors, track_survival
 from vio_cli.simulation.dataset import load_simulated
 
 # EuRoC cam0's lens (k1 = -0.28, k2 = 0.074 at f = 458 px), rescaled to the simulator's f = 315 px

@@ -11,21 +11,14 @@ import pytest
 
 from vio_cli.config import ConfigError, load_config
 from vio_cli.geometry import so3
-from vio_cli.imu.noise import ImuConfig, ImuNoise, NoiseOverrides
+from vio_cli.imu.config import ImuConfig, NoiseOverrides
+from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import (
-    GroundTruth,
-    format_groundtruth_csv,
-    groundtruth_path,
-    mav0,
-    read_camera_frames,
-    read_camera_sensor,
-    read_groundtruth,
-    read_groundtruth_csv,
-    read_imu,
-    read_imu_sensor,
-)
-from vio_cli.io.tracks import Tracks, read_tracks, write_tracks
+from vio_cli.data import GroundTruth
+from vio_cli.io.dataset import open_dataset
+from vio_cli.io.euroc import find_mav0, format_groundtruth_csv, read_groundtruth_csv
+from vio_cli.data import Tracks
+from vio_cli.io.tracks import read_tracks, write_tracks
 from vio_cli.io.tum import read_tum, write_tum
 
 REPO = Path(__file__).resolve().parents[1]
@@ -41,7 +34,7 @@ V1_01_CAM0_T_BS = np.array([
 
 
 def test_imu_of_v1_02(euroc_v1_02_imu):
-    imu = read_imu(euroc_v1_02_imu)
+    imu = open_dataset(euroc_v1_02_imu).imu()
     assert len(imu) == 7999
     assert imu.t_ns.dtype == np.int64
     assert imu.t_ns[0] == 1403715523912140000
@@ -53,11 +46,11 @@ def test_imu_of_v1_02(euroc_v1_02_imu):
     # 200 Hz
     assert np.median(np.diff(imu.t_ns)) == 5_000_000
     # the mav0 folder itself is accepted as well
-    assert len(read_imu(euroc_v1_02_imu / "mav0")) == 7999
+    assert len(open_dataset(euroc_v1_02_imu / "mav0").imu()) == 7999
 
 
 def test_imu_sensor_of_v1_02(euroc_v1_02_imu):
-    s = read_imu_sensor(euroc_v1_02_imu)
+    s = open_dataset(euroc_v1_02_imu).imu_sensor()
     assert s.rate_hz == 200.0
     assert s.gyro_noise_density == 1.6968e-04
     assert s.gyro_random_walk == 1.9393e-05
@@ -71,7 +64,7 @@ def test_imu_sensor_of_v1_02(euroc_v1_02_imu):
 
 
 def test_groundtruth_of_v1_02(euroc_v1_02_imu):
-    gt = read_groundtruth(euroc_v1_02_imu)
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
     assert len(gt) == 7819
     assert gt.t_ns[0] == 1403715524907143168
     np.testing.assert_array_equal(gt.p[0], [0.515356, 1.996773, 0.971104])
@@ -88,7 +81,7 @@ def test_groundtruth_of_v1_02(euroc_v1_02_imu):
 
 
 def test_camera_sensor_of_v1_01(euroc_v1_01_static):
-    cam = read_camera_sensor(euroc_v1_01_static)
+    cam = open_dataset(euroc_v1_01_static).camera_sensor()
     assert cam.camera_model == "pinhole"
     assert cam.resolution == (752, 480)
     assert cam.intrinsics == (458.654, 457.296, 367.215, 248.375)
@@ -101,16 +94,16 @@ def test_camera_sensor_of_v1_01(euroc_v1_01_static):
 
 
 def test_camera_frames_and_imu_of_v1_01(euroc_v1_01_static):
-    frames = read_camera_frames(euroc_v1_01_static)
+    frames = open_dataset(euroc_v1_01_static).camera_frames()
     assert len(frames.t_ns) == 95
     assert frames.t_ns[0] == 1403715273262142976
     assert frames.t_ns[-1] == 1403715277962142976
     assert frames.filenames[0] == "1403715273262142976.png"
     assert (frames.folder / frames.filenames[0]).is_file()
-    imu = read_imu(euroc_v1_01_static)
+    imu = open_dataset(euroc_v1_01_static).imu()
     assert imu.t_ns[0] == 1403715273262142976
     np.testing.assert_array_equal(imu.gyro[0], [-0.0020943951023931952, 0.017453292519943295, 0.07749261878854824])
-    sensor = read_imu_sensor(euroc_v1_01_static)
+    sensor = open_dataset(euroc_v1_01_static).imu_sensor()
     assert sensor.gyro_noise_density == 1.6968e-04 and sensor.T_BS.shape == (4, 4)
 
 
@@ -145,7 +138,7 @@ def test_groundtruth_format_read_round_trip(tmp_path):
     path = tmp_path / "mav0" / "state_groundtruth_estimate0" / "data.csv"
     path.parent.mkdir(parents=True)
     path.write_text(format_groundtruth_csv(gt))
-    assert groundtruth_path(tmp_path) == path
+    assert open_dataset(tmp_path).file("groundtruth") == path
     back = read_groundtruth_csv(path)
     np.testing.assert_array_equal(back.t_ns, gt.t_ns)
     for name in ("p", "q_wxyz", "v", "bg", "ba"):
@@ -192,6 +185,26 @@ def _dataset(tmp_path, rows, header=True, sensor=True) -> Path:
             "gyroscope_random_walk: 1.9393e-05\naccelerometer_noise_density: 2.0000e-3\n"
             "accelerometer_random_walk: 3.0000e-3\n")
     return tmp_path / "ds"
+
+
+def read_imu(dataset):
+    return open_dataset(dataset).imu()
+
+
+def read_imu_sensor(dataset):
+    return open_dataset(dataset).imu_sensor()
+
+
+def read_camera_sensor(dataset):
+    return open_dataset(dataset).camera_sensor()
+
+
+def read_camera_frames(dataset):
+    return open_dataset(dataset).camera_frames()
+
+
+def read_groundtruth(dataset):
+    return open_dataset(dataset).groundtruth()
 
 
 def _error(fn, *args) -> InputError:
@@ -387,7 +400,7 @@ def test_malformed_camera_sensor_yaml(tmp_path, euroc_v1_01_static):
     good = (euroc_v1_01_static / "mav0" / "cam0" / "sensor.yaml").read_text()
     path = cam0 / "sensor.yaml"
     path.write_text(good)
-    assert read_camera_sensor(tmp_path).intrinsics[0] == 458.654
+    assert open_dataset(tmp_path).camera_sensor().intrinsics[0] == 458.654
     path.write_text(good.replace("intrinsics:", "intrinsicz:"))
     assert _error(read_camera_sensor, tmp_path).problem == "missing key 'intrinsics'"
     path.write_text(good.replace("resolution:", "resolutio:"))
@@ -420,16 +433,11 @@ def test_camera_frames_strict_validation(tmp_path):
 
 def test_mav0_helper(tmp_path):
     (tmp_path / "ds" / "mav0").mkdir(parents=True)
-    assert mav0(tmp_path / "ds") == tmp_path / "ds" / "mav0"
-    assert mav0(tmp_path / "ds" / "mav0") == tmp_path / "ds" / "mav0"
+    assert find_mav0(tmp_path / "ds") == tmp_path / "ds" / "mav0"
+    assert find_mav0(tmp_path / "ds" / "mav0") == tmp_path / "ds" / "mav0"
 
 
 # ---------------------------------------------------------------- config loader
-
-
-def test_imu_yaml_equals_dataclass_defaults():
-    assert load_config(ImuConfig, REPO / "configs" / "imu.yaml") == ImuConfig()
-    assert load_config(ImuConfig, None) == ImuConfig()
 
 
 def test_config_overrides_and_file_values(tmp_path):
@@ -496,6 +504,6 @@ def test_real_sensor_yaml_through_copied_folder(tmp_path, euroc_v1_02_imu):
     lines = (src / "data.csv").read_text().splitlines()
     lines[4000] = lines[4000].replace(",", ",nan,", 1).rsplit(",", 1)[0]
     (dst / "data.csv").write_text("\n".join(lines) + "\n")
-    assert read_imu_sensor(tmp_path / "v1_02").rate_hz == 200.0
+    assert open_dataset(tmp_path / "v1_02").imu_sensor().rate_hz == 200.0
     err = _error(read_imu, tmp_path / "v1_02")
     assert (err.line, err.problem) == (4001, "NaN or infinite value")

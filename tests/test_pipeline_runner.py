@@ -1,4 +1,4 @@
-"""`vio run`'s staleness logic, with a stand-in for the stage commands that records calls.
+"""`vio run`'s staleness logic, with a stand-in for the stage calls that records them.
 
 The end-to-end runs of the real stages on sample_data/ are in test_pipeline_smoke.py.
 """
@@ -30,23 +30,22 @@ def _fake_dataset(root: Path, with_gt: bool = True, with_tracks: bool = False) -
 
 
 class Recorder:
-    """Stands in for `vio <stage>`: writes the stage's outputs, records the call."""
+    """Stands in for the stages' library calls: writes the stage's outputs, records the call."""
 
-    def __init__(self, stages):
-        self.outputs = {s.name: s.outputs for s in stages}
+    def __init__(self):
         self.calls: list[str] = []
 
-    def __call__(self, name, args):
-        self.calls.append(name)
-        for p in self.outputs[name]:
+    def __call__(self, stage, hooks):
+        self.calls.append(stage.name)
+        for p in stage.outputs:
             p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text("{}" if p.suffix == ".json" else name)
+            p.write_text("{}" if p.suffix == ".json" else stage.name)
 
 
 def _configs(tmp_path: Path) -> Path:
     cfg_dir = tmp_path / "configs"
     cfg_dir.mkdir()
-    for name in ("euroc.yaml", "imu.yaml", "optimize.yaml", "evaluate.yaml"):
+    for name in ("frontend.yaml", "imu.yaml", "optimize.yaml", "evaluate.yaml"):
         (cfg_dir / name).write_text("{}\n")
     return cfg_dir
 
@@ -61,7 +60,7 @@ def test_second_run_does_nothing_and_config_touch_reruns_from_its_stage(tmp_path
     cfg_dir = _configs(tmp_path)
     out = tmp_path / "out"
     cfg = PipelineConfig()
-    rec = Recorder(plan_stages(ds, out, cfg, cfg_dir))
+    rec = Recorder()
 
     first = run_pipeline(ds, out, cfg, cfg_dir, rec)
     assert rec.calls == ["track", "preintegrate", "optimize", "evaluate"]
@@ -82,7 +81,7 @@ def test_missing_output_and_changed_arguments_rerun(tmp_path):
     ds = _fake_dataset(tmp_path / "ds")
     out = tmp_path / "out"
     cfg = PipelineConfig()
-    rec = Recorder(plan_stages(ds, out, cfg, None))
+    rec = Recorder()
     run_pipeline(ds, out, cfg, None, rec)
 
     # an interrupted optimize leaves some of its files missing: it and evaluate re-run
@@ -107,10 +106,10 @@ def test_dataset_tracks_skip_front_end_and_no_groundtruth_skips_evaluate(tmp_pat
     cfg = PipelineConfig()
     stages = plan_stages(ds, out, cfg, None, use_dataset_tracks=True)
     assert [s.name for s in stages] == ["preintegrate", "optimize"]
-    assert str(ds / "tracks.csv") in stages[0].args
+    assert stages[0].params["keyframes"] == str(ds / "tracks.csv") and ds / "tracks.csv" in stages[0].inputs
     # without ground truth the back end must start from a static period
-    assert stages[1].args[stages[1].args.index("--init") + 1] == "static"
-    rec = Recorder(stages)
+    assert stages[1].params["init"] == "static"
+    rec = Recorder()
     result = run_pipeline(ds, out, cfg, None, rec, use_dataset_tracks=True)
     assert {o.name: o.status for o in result.outcomes} == {
         "track": "not applicable", "preintegrate": "ran", "optimize": "ran", "evaluate": "not applicable"}
@@ -122,5 +121,5 @@ def test_bad_pipeline_inputs_name_the_file(tmp_path):
         plan_stages(ds, tmp_path / "out", PipelineConfig(), None, use_dataset_tracks=True)
     with pytest.raises(InputError, match="groundtruth"):
         plan_stages(ds, tmp_path / "out", PipelineConfig(preintegration_bias="groundtruth"), None)
-    with pytest.raises(InputError, match="euroc.yaml"):
+    with pytest.raises(InputError, match="frontend.yaml"):
         plan_stages(ds, tmp_path / "out", PipelineConfig(), tmp_path)

@@ -72,7 +72,7 @@ def test_broken_noise_model_is_caught_by_the_bound(tmp_path):
     """
     cfg = tmp_path / "configs"
     cfg.mkdir()
-    for f in ("pipeline.yaml", "euroc.yaml", "optimize.yaml", "evaluate.yaml"):
+    for f in ("pipeline.yaml", "frontend.yaml", "optimize.yaml", "evaluate.yaml"):
         (cfg / f).write_text((REPO / "configs" / f).read_text())
     imu = (REPO / "configs" / "imu.yaml").read_text()
     (cfg / "imu.yaml").write_text(imu.replace("acc_noise_density: null", "acc_noise_density: 1.9e-4"))

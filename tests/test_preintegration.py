@@ -9,10 +9,12 @@ import pytest
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import correct_for_bias
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegration import (_exp_and_jr, bias_at_times, consecutive_intervals, interval_steps,
-                                        keyframe_times_at_rate, preintegrate_intervals, preintegrate_sequences)
+from vio_cli.imu.preintegration import (consecutive_intervals, interval_steps, keyframe_times_at_rate,
+                                        preintegrate_intervals, preintegrate_sequences)
+from vio_cli.pipeline.preintegrate import groundtruth_biases
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import ImuSamples, read_groundtruth, read_imu, read_imu_sensor
+from vio_cli.data import ImuSamples
+from vio_cli.io.dataset import open_dataset
 
 G = 9.81
 GRAVITY = np.array([0.0, 0.0, -G])
@@ -125,10 +127,10 @@ def test_agrees_with_gtsam_on_random_imu():
 
 
 def test_agrees_with_gtsam_on_real_v1_02_imu(euroc_v1_02_imu):
-    imu = read_imu(euroc_v1_02_imu)
-    noise = ImuNoise.from_sensor(read_imu_sensor(euroc_v1_02_imu))
+    imu = open_dataset(euroc_v1_02_imu).imu()
+    noise = ImuNoise.from_sensor(open_dataset(euroc_v1_02_imu).imu_sensor())
     kf = np.arange(0, len(imu), 100)[:41]  # 40 intervals of 0.5 s on sample times
-    gt = read_groundtruth(euroc_v1_02_imu)
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
     K = len(kf) - 1
     # the first ground-truth bias for all (the ground truth starts 1 s after the IMU)
     check_against_gtsam(imu, kf, np.tile(gt.bg[0], (K, 1)), np.tile(gt.ba[0], (K, 1)), noise)
@@ -187,28 +189,6 @@ def test_zero_length_steps_change_nothing():
         assert not empty[name].any(), name
 
 
-def test_compiled_exp_and_jr_match_the_so3_toolkit():
-    rng = np.random.default_rng(6)
-    dirs = rng.normal(size=(40, 3))
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    angles = np.concatenate([[0.0, 1e-9, 1e-6, 5e-5, 9.9e-5, 1.01e-4, 1e-3], rng.uniform(0, 3.1, 33)])
-    E, Jr = np.empty((3, 3)), np.empty((3, 3))
-    for theta in dirs * angles[:, None]:
-        c = _exp_and_jr(theta[0], theta[1], theta[2], E, Jr)
-        np.testing.assert_allclose(E, so3.exp(theta), rtol=0, atol=2e-15)
-        np.testing.assert_allclose(Jr, so3.right_jacobian(theta), rtol=0, atol=2e-15)
-        W2 = so3.hat(theta) @ so3.hat(theta)
-        np.testing.assert_allclose(np.eye(3) + c * W2, Jr @ Jr.T, rtol=0, atol=2e-15)
-    # and near the switch-over ours stays at round-off: compare with a 2-term-longer series
-    for t in (1.0001e-4, 2e-4, 5e-4):
-        theta = dirs[0] * t
-        _exp_and_jr(theta[0], theta[1], theta[2], E, Jr)
-        b = 0.5 - t**2 / 24 + t**4 / 720 - t**6 / 40320
-        c = 1 / 6 - t**2 / 120 + t**4 / 5040 - t**6 / 362880
-        W = so3.hat(theta)
-        np.testing.assert_allclose(Jr, np.eye(3) - b * W + c * W @ W, rtol=0, atol=3e-16)
-
-
 def test_input_validation_names_the_time():
     imu = random_imu(20, seed=7)
     t0, t1 = int(imu.t_ns[0]), int(imu.t_ns[-1])
@@ -221,24 +201,25 @@ def test_input_validation_names_the_time():
         preintegrate_intervals(imu, [t0 + 10], [t0 + 10], 0, 0, EUROC_NOISE, GRAVITY)
 
 
-def test_keyframe_times_at_rate_and_bias_at_times(euroc_v1_02_imu):
-    imu = read_imu(euroc_v1_02_imu)
-    gt = read_groundtruth(euroc_v1_02_imu)
+def test_keyframe_times_at_rate_and_groundtruth_biases(euroc_v1_02_imu):
+    ds = open_dataset(euroc_v1_02_imu)
+    imu, gt = ds.imu(), ds.groundtruth()
     times = keyframe_times_at_rate(imu, 4.0)
     assert times[0] == imu.t_ns[0] and times[-1] <= imu.t_ns[-1] < times[-1] + 250_000_000
     assert (np.diff(times) == 250_000_000).all()
     inside = keyframe_times_at_rate(imu, 4.0, gt.t_ns[0], gt.t_ns[-1])
     assert inside[0] == gt.t_ns[0] and inside[-1] <= gt.t_ns[-1]
     # on ground-truth rows: the row's bias; halfway between rows: the mean of the two
-    bg, ba = bias_at_times(gt, gt.t_ns[[3, 500]])
-    np.testing.assert_array_equal(bg, gt.bg[[3, 500]])
-    np.testing.assert_array_equal(ba, gt.ba[[3, 500]])
+    bg, ba = groundtruth_biases(ds, gt.t_ns[[3, 500, -1]])
+    np.testing.assert_array_equal(bg, gt.bg[[3, 500, -1]])
+    np.testing.assert_array_equal(ba, gt.ba[[3, 500, -1]])
     mid = (gt.t_ns[100] + gt.t_ns[101]) // 2
-    bg, _ = bias_at_times(gt, [mid])
+    bg, _ = groundtruth_biases(ds, np.array([mid]))
     frac = (mid - gt.t_ns[100]) / (gt.t_ns[101] - gt.t_ns[100])
     np.testing.assert_allclose(bg[0], gt.bg[100] + frac * (gt.bg[101] - gt.bg[100]), rtol=0, atol=1e-15)
-    with pytest.raises(InputError, match="outside the ground-truth span"):
-        bias_at_times(gt, [gt.t_ns[0] - 1], source="gt.csv")
+    with pytest.raises(InputError, match="outside the ground-truth span") as err:
+        groundtruth_biases(ds, gt.t_ns[:1] - 1)
+    assert err.value.path == str(ds.file("groundtruth"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -377,9 +358,9 @@ def gtsam_zero_order_hold(params, imu: ImuSamples, t_i: int, t_j: int, bg, ba):
 def test_prediction_on_v1_02_as_good_as_gtsam(euroc_v1_02_imu, record_property):
     from vio_cli.imu.factor_math import predict_state
 
-    imu = read_imu(euroc_v1_02_imu)
-    gt = read_groundtruth(euroc_v1_02_imu)
-    noise = ImuNoise.from_sensor(read_imu_sensor(euroc_v1_02_imu))
+    imu = open_dataset(euroc_v1_02_imu).imu()
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
+    noise = ImuNoise.from_sensor(open_dataset(euroc_v1_02_imu).imu_sensor())
     params = gtsam_params(noise)
     R_gt = gt.R  # EuRoC ground truth orientation is the body (= IMU, T_BS = I) frame in the world
     # the GTSAM figures (median rotation deg, position m) for 0.5 and 1 s

@@ -11,11 +11,11 @@ from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
-from vio_cli.imu.noise import ImuConfig
-from vio_cli.imu.preintegrated import FORMAT, load_preintegrated
-from vio_cli.imu.preintegration import read_keyframe_times
+from vio_cli.imu.config import ImuConfig
+from vio_cli.io.preintegrated import FORMAT, load_preintegrated
+from vio_cli.io.tracks import read_keyframe_times
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import read_groundtruth, read_imu, read_imu_sensor
+from vio_cli.io.dataset import open_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -24,18 +24,14 @@ def run(*args: str):
     return CliRunner().invoke(cli, ["preintegrate", *map(str, args)])
 
 
-def test_imu_yaml_spells_out_the_defaults():
-    assert load_config(ImuConfig, REPO / "configs" / "imu.yaml") == ImuConfig()
-
-
 def test_round_trip_on_v1_02_with_groundtruth_bias(euroc_v1_02_imu, tmp_path):
     out = tmp_path / "pre.npz"
     res = run(euroc_v1_02_imu, "--rate", "4", "--bias-from-groundtruth", "--summary", "-o", out)
     assert res.exit_code == 0, res.output
     assert "preintegrated intervals" in res.stderr and "rotation" in res.stderr
     pre = load_preintegrated(out)
-    gt = read_groundtruth(euroc_v1_02_imu)
-    imu = read_imu(euroc_v1_02_imu)
+    gt = open_dataset(euroc_v1_02_imu).groundtruth()
+    imu = open_dataset(euroc_v1_02_imu).imu()
     # 4 Hz over the span both files cover: (t_end - t_start) / 0.25 s intervals
     span = min(gt.t_ns[-1], imu.t_ns[-1]) - max(gt.t_ns[0], imu.t_ns[0])
     K = int(span // 250_000_000)
@@ -51,7 +47,7 @@ def test_round_trip_on_v1_02_with_groundtruth_bias(euroc_v1_02_imu, tmp_path):
     # the bias used is the ground truth's at t_i (t_i falls on a ground-truth row here)
     np.testing.assert_array_equal(pre.bias_gyro[0], gt.bg[0])
     np.testing.assert_array_equal(pre.bias_acc[0], gt.ba[0])
-    sensor = read_imu_sensor(euroc_v1_02_imu)
+    sensor = open_dataset(euroc_v1_02_imu).imu_sensor()
     np.testing.assert_array_equal(pre.noise, [sensor.gyro_noise_density, sensor.acc_noise_density,
                                               sensor.gyro_random_walk, sensor.acc_random_walk])
     with np.load(out) as z:
@@ -59,7 +55,7 @@ def test_round_trip_on_v1_02_with_groundtruth_bias(euroc_v1_02_imu, tmp_path):
 
 
 def test_keyframe_files_fixed_bias_and_noise_override(euroc_v1_02_imu, tmp_path):
-    imu = read_imu(euroc_v1_02_imu)
+    imu = open_dataset(euroc_v1_02_imu).imu()
     times = imu.t_ns[100:2000:37] + 1234  # off the samples
     plain = tmp_path / "keyframes.txt"
     plain.write_text("# keyframe times [ns]\n" + "\n".join(str(t) for t in times) + "\n")
@@ -184,7 +180,7 @@ def test_bad_dataset_one_line_error_exit_2_no_output(small_dataset, tmp_path, br
 
 
 def test_keyframe_outside_imu_span_names_the_keyframe_file(small_dataset, tmp_path):
-    imu = read_imu(small_dataset)
+    imu = open_dataset(small_dataset).imu()
     kf = tmp_path / "kf.txt"
     late = int(imu.t_ns[-1]) + 1
     kf.write_text(f"{imu.t_ns[10]}\n{imu.t_ns[100]}\n{late}\n")

@@ -13,10 +13,11 @@ from click.testing import CliRunner
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.geometry import so3
-from vio_cli.io.euroc import read_camera_frames, read_camera_sensor, read_groundtruth, read_imu, read_imu_sensor
+from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.dataset import interpolate_groundtruth_pose, simulate_dataset
+from vio_cli.data import interpolate_groundtruth
+from vio_cli.simulation.dataset import simulate_dataset
 from vio_cli.simulation.trajectory import build_trajectory
 
 REPO = Path(__file__).resolve().parents[1]
@@ -61,10 +62,6 @@ def short_dataset(tmp_path_factory):
 
 # ------------------------------------------------------------------------------------------- config
 
-def test_yaml_spells_out_the_defaults():
-    assert load_config(SimulationConfig, REPO / "configs" / "simulation.yaml") == SimulationConfig()
-
-
 @pytest.mark.parametrize("override, key", [
     ("imu.rate_hz=-200", "imu.rate_hz"),
     ("trajectory.circle.radius=0", "trajectory.circle.radius"),
@@ -101,20 +98,20 @@ def test_refuses_to_replace_a_folder_that_is_not_a_dataset(tmp_path):
 # ---------------------------------------------------------------------------------- output layout
 
 def test_output_is_a_euroc_folder(short_dataset):
-    imu, sensor = read_imu(short_dataset), read_imu_sensor(short_dataset)
+    imu, sensor = open_dataset(short_dataset).imu(), open_dataset(short_dataset).imu_sensor()
     assert sensor.rate_hz == 200 and sensor.gyro_noise_density == 0.0007 and sensor.acc_noise_density == 0.019
     assert sensor.gyro_random_walk == 0.0004 and sensor.acc_random_walk == 0.012
     assert np.all(np.diff(imu.t_ns) == 5_000_000) and (imu.t_ns[-1] - imu.t_ns[0]) == 20_000_000_000
     header = (short_dataset / "mav0" / "imu0" / "data.csv").read_text().splitlines()[0]
     assert header == ("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
                       "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]")
-    cam = read_camera_sensor(short_dataset)
+    cam = open_dataset(short_dataset).camera_sensor()
     assert cam.intrinsics == (315.0, 315.0, 375.5, 239.5) and cam.resolution == (752, 480)
     assert cam.distortion_model == "radial-tangential" and cam.distortion_coefficients == (0.0, 0.0, 0.0, 0.0)
     np.testing.assert_array_equal(cam.T_BS, np.asarray(SimulationConfig().camera.T_BC).reshape(4, 4))
-    gt = read_groundtruth(short_dataset)
+    gt = open_dataset(short_dataset).groundtruth()
     np.testing.assert_array_equal(gt.t_ns, imu.t_ns)
-    frames = read_camera_frames(short_dataset)
+    frames = open_dataset(short_dataset).camera_frames()
     tracks = read_tracks(short_dataset / "tracks.csv")
     kf = tracks.keyframe_times_ns
     assert len(kf) == 50  # 2.5 Hz over 20 s
@@ -132,10 +129,10 @@ def test_output_is_a_euroc_folder(short_dataset):
 def test_written_files_match_the_dataset_in_memory(short_dataset):
     cfg = load_config(SimulationConfig, None, ["trajectory.max_duration_s=20"])
     ds = simulate_dataset(cfg, seed=7)
-    imu = read_imu(short_dataset)
+    imu = open_dataset(short_dataset).imu()
     np.testing.assert_allclose(imu.gyro, ds.imu.gyro, rtol=1e-11, atol=1e-15)
     np.testing.assert_allclose(imu.acc, ds.imu.acc, rtol=1e-11, atol=1e-15)
-    gt = read_groundtruth(short_dataset)
+    gt = open_dataset(short_dataset).groundtruth()
     np.testing.assert_allclose(gt.p, ds.groundtruth.p, atol=1e-8)
     np.testing.assert_allclose(gt.bg, ds.groundtruth.bg, rtol=1e-8, atol=1e-15)
     tracks = read_tracks(short_dataset / "tracks.csv")
@@ -246,11 +243,12 @@ def test_bias_random_walk_and_white_noise_have_the_configured_densities():
 
 def reprojection_residuals(folder: Path):
     """Reproject landmarks.csv through the ground-truth poses (interpolated to the keyframe times) and T_BC."""
-    cam = read_camera_sensor(folder)
-    gt = read_groundtruth(folder)
+    cam = open_dataset(folder).camera_sensor()
+    gt = open_dataset(folder).groundtruth()
     tracks = read_tracks(folder / "tracks.csv")
     landmarks = np.loadtxt(folder / "landmarks.csv", delimiter=",", skiprows=1)[:, 1:]
-    R_WB, p_WB = interpolate_groundtruth_pose(gt, tracks.t_ns)
+    at = interpolate_groundtruth(gt, tracks.t_ns)
+    R_WB, p_WB = at.R, at.p
     R_WC = R_WB @ cam.T_BS[:3, :3]
     p_WC = p_WB + R_WB @ cam.T_BS[:3, 3]
     X_C = np.einsum("nji,nj->ni", R_WC, landmarks[tracks.feature_id] - p_WC)
@@ -282,7 +280,8 @@ def test_tracks_without_pixel_noise_reproject_exactly(tmp_path):
 def test_interpolated_groundtruth_pose_matches_the_analytic_trajectory():
     cfg = SimulationConfig()
     ds = simulate_dataset(replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=10.0)), seed=0)
-    R, p = interpolate_groundtruth_pose(ds.groundtruth, ds.keyframe_t_ns)
+    at = interpolate_groundtruth(ds.groundtruth, ds.keyframe_t_ns)
+    R, p = at.R, at.p
     kf = ds.keyframe_index
     np.testing.assert_allclose(p, ds.frame_p_WB[kf], atol=2e-6)
     assert np.linalg.norm(so3.log(np.einsum("nji,njk->nik", R, ds.frame_R_WB[kf])), axis=1).max() < 1e-5

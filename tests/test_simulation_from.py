@@ -8,10 +8,10 @@ import pytest
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
-from vio_cli.io.euroc import read_camera_sensor, read_groundtruth, read_imu
+from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 from vio_cli.simulation.config import EUROC_CAM0_T_BS
-from vio_cli.simulation.dataset import interpolate_groundtruth_pose
+from vio_cli.data import interpolate_groundtruth
 
 
 def test_real_imu_and_groundtruth_kept_and_tracks_synthesised_along_the_true_trajectory(tmp_path, euroc_v1_02_imu):
@@ -20,9 +20,9 @@ def test_real_imu_and_groundtruth_kept_and_tracks_synthesised_along_the_true_tra
     assert result.exit_code == 0, result.output
     for rel in ("mav0/imu0/data.csv", "mav0/imu0/sensor.yaml", "mav0/state_groundtruth_estimate0/data.csv"):
         assert (out / rel).read_bytes() == (source / rel).read_bytes()
-    cam = read_camera_sensor(out)
+    cam = open_dataset(out).camera_sensor()
     np.testing.assert_array_equal(cam.T_BS, np.asarray(EUROC_CAM0_T_BS).reshape(4, 4))
-    imu, gt = read_imu(source), read_groundtruth(source)
+    imu, gt = open_dataset(source).imu(), open_dataset(source).groundtruth()
     tracks = read_tracks(out / "tracks.csv")
     kf = tracks.keyframe_times_ns
     span = min(imu.t_ns[-1], gt.t_ns[-1]) - max(imu.t_ns[0], gt.t_ns[0])
@@ -35,7 +35,8 @@ def test_real_imu_and_groundtruth_kept_and_tracks_synthesised_along_the_true_tra
     on_face = np.any(np.isclose(landmarks, lo, atol=1e-8) | np.isclose(landmarks, hi, atol=1e-8), axis=1)
     assert on_face.all() and np.all((landmarks >= lo - 1e-8) & (landmarks <= hi + 1e-8))
     # reprojection through the interpolated ground truth and the EuRoC T_BC = tracks minus 1 px noise
-    R_WB, p_WB = interpolate_groundtruth_pose(gt, tracks.t_ns)
+    at = interpolate_groundtruth(gt, tracks.t_ns)
+    R_WB, p_WB = at.R, at.p
     R_WC, p_WC = R_WB @ cam.T_BS[:3, :3], p_WB + R_WB @ cam.T_BS[:3, 3]
     X_C = np.einsum("nji,nj->ni", R_WC, landmarks[tracks.feature_id] - p_WC)
     assert np.all(X_C[:, 2] > 0.2)

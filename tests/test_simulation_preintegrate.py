@@ -11,9 +11,9 @@ from click.testing import CliRunner
 from vio_cli.cli.main import cli
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import predict_state
-from vio_cli.imu.preintegrated import load_preintegrated
-from vio_cli.io.euroc import read_groundtruth
-from vio_cli.simulation.dataset import interpolate_groundtruth_pose
+from vio_cli.io.preintegrated import load_preintegrated
+from vio_cli.io.dataset import open_dataset
+from vio_cli.data import interpolate_groundtruth
 
 
 def _simulate_and_preintegrate(tmp: Path, name: str, extra: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -26,9 +26,11 @@ def _simulate_and_preintegrate(tmp: Path, name: str, extra: list[str]) -> tuple[
                                  "--bias-from-groundtruth", "-o", str(pre_path)])
     assert result.exit_code == 0, result.output
     pre = load_preintegrated(pre_path)
-    gt = read_groundtruth(out)
-    R_i, p_i = interpolate_groundtruth_pose(gt, pre.t_i_ns)
-    R_j, p_j = interpolate_groundtruth_pose(gt, pre.t_j_ns)
+    gt = open_dataset(out).groundtruth()
+    at_i = interpolate_groundtruth(gt, pre.t_i_ns)
+    R_i, p_i = at_i.R, at_i.p
+    at_j = interpolate_groundtruth(gt, pre.t_j_ns)
+    R_j, p_j = at_j.R, at_j.p
     v = np.stack([np.interp(np.concatenate([pre.t_i_ns, pre.t_j_ns]).astype(float), gt.t_ns.astype(float),
                             gt.v[:, a]) for a in range(3)], axis=-1)
     v_i, v_j = v[:len(pre)], v[len(pre):]

@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
-from vio_cli.io.euroc import read_camera_frames, read_camera_sensor
+from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import load_simulated, simulate_dataset
@@ -31,14 +31,14 @@ def rendered():
 
 def test_distortion_is_opencvs_radial_tangential_and_undistort_inverts_it(rendered):
     ds, _ = rendered
-    cam = ds.camera
+    cam = ds.camera.model
     rng = np.random.default_rng(0)
     X = np.column_stack([rng.uniform(-4, 4, 500), rng.uniform(-2.5, 2.5, 500), rng.uniform(3, 8, 500)])
     uv, _ = cam.project(X, distorted=True)
     uv_cv, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), cam.K, np.asarray(DISTORTION))
     np.testing.assert_allclose(uv, uv_cv[:, 0], atol=1e-9)
     xy = X[:, :2] / X[:, 2:]
-    np.testing.assert_allclose(cam.undistort(cam.distort(xy)), xy, atol=1e-12)
+    np.testing.assert_allclose(cam.undistort_normalized(cam.distort_normalized(xy)), xy, atol=1e-12)
 
 
 def test_every_pixel_shows_the_wall_point_the_ground_truth_helpers_give(rendered):
@@ -88,7 +88,7 @@ def test_texture_points_land_where_the_ground_truth_says_and_opencv_finds_plenty
         tracked, status, _ = cv2.calcOpticalFlowPyrLK(
             img_a, img_b, corners.astype(np.float32), None, winSize=(21, 21), maxLevel=3,
             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-3))
-        ok = (status[:, 0] == 1) & ds.camera.inside(uv_gt, margin=12)
+        ok = (status[:, 0] == 1) & ds.camera.model.inside(uv_gt, margin=12)
         errors.append(np.linalg.norm(tracked[ok] - uv_gt[ok], axis=1))
     err = np.concatenate(errors)
     print(f"features per 752x480 frame: GFTT median {np.median(counts_gftt):.0f} (min {min(counts_gftt)}), "
@@ -103,14 +103,14 @@ def test_render_option_writes_pngs_listed_in_cam0_with_keyframes_among_them(tmp_
     result = CliRunner().invoke(cli, ["simulate", "-o", str(out), "--render", "--duration", "1",
                                       "--set", "camera.resolution=[188,120]", "--set", "camera.focal_length=78.75"])
     assert result.exit_code == 0, result.output
-    frames = read_camera_frames(out)
+    frames = open_dataset(out).camera_frames()
     assert len(frames.t_ns) == 20 and frames.filenames[0] == f"{frames.t_ns[0]}.png"
     for name in frames.filenames:
         img = cv2.imread(str(out / "mav0" / "cam0" / "data" / name), cv2.IMREAD_UNCHANGED)
         assert img.shape == (120, 188) and img.dtype == np.uint8 and img.std() > 20
     keyframes = read_tracks(out / "tracks.csv").keyframe_times_ns
     assert np.all(np.isin(keyframes, frames.t_ns)) and np.array_equal(keyframes, frames.t_ns[::8])
-    assert read_camera_sensor(out).intrinsics == (78.75, 78.75, 93.5, 59.5)
+    assert open_dataset(out).camera_sensor().intrinsics == (78.75, 78.75, 93.5, 59.5)
     # the folder's simulation.yaml rebuilds the dataset exactly: ground truth for front ends run on the PNGs
     ds = load_simulated(out)
     png = cv2.imread(str(out / "mav0" / "cam0" / "data" / frames.filenames[3]), cv2.IMREAD_UNCHANGED)

@@ -9,7 +9,7 @@ import numpy as np
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
-from vio_cli.io.euroc import read_camera_frames, read_camera_sensor, read_groundtruth, read_imu
+from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 
 REPO = Path(__file__).resolve().parents[1]
@@ -27,14 +27,14 @@ def test_sample_data_is_small_and_complete():
     assert SAMPLE.is_dir(), "sample_data/ is missing: run make sample-data"
     size = sum(p.stat().st_size for p in SAMPLE.rglob("*") if p.is_file())
     assert size < 5_000_000
-    frames = read_camera_frames(SAMPLE)
+    frames = open_dataset(SAMPLE).camera_frames()
     assert len(frames.t_ns) == 150  # 15 s at 10 Hz
     assert all((frames.folder / name).is_file() for name in frames.filenames)
-    cam = read_camera_sensor(SAMPLE)
+    cam = open_dataset(SAMPLE).camera_sensor()
     assert cam.resolution == (376, 240) and cam.intrinsics[0] == 157.5 and cam.distortion_coefficients[0] != 0
     tracks = read_tracks(SAMPLE / "tracks.csv")
     assert np.all(np.isin(tracks.keyframe_times_ns, frames.t_ns)) and len(tracks.keyframe_times_ns) == 38
-    assert len(read_imu(SAMPLE)) == len(read_groundtruth(SAMPLE)) == 3001
+    assert len(open_dataset(SAMPLE).imu()) == len(open_dataset(SAMPLE).groundtruth()) == 3001
 
 
 def test_regenerating_sample_data_gives_identical_bytes(tmp_path):

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vio_cli.geometry import so3
+from vio_cli.geometry.kernels import exp_and_right_jacobian
 from vio_cli.geometry.quaternion import (
     quat_wxyz_to_rotation,
     rotation_to_quat_wxyz,
@@ -275,3 +276,25 @@ def test_yaw_pitch_roll_inverts_the_zyx_euler_rotation():
     pitch = rng.uniform(-1.5, 1.5, 200)
     out = so3.yaw_pitch_roll(euler_zyx_to_rotation(yaw, pitch, roll))
     np.testing.assert_allclose(np.stack(out), np.stack([yaw, pitch, roll]), atol=1e-12)
+
+
+def test_compiled_kernel_matches_the_vectorised_toolkit():
+    rng = np.random.default_rng(6)
+    dirs = rng.normal(size=(40, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-9, 1e-6, 5e-5, 9.9e-5, 1.01e-4, 1e-3], rng.uniform(0, 3.1, 33)])
+    E, Jr = np.empty((3, 3)), np.empty((3, 3))
+    for theta in dirs * angles[:, None]:
+        c = exp_and_right_jacobian(theta[0], theta[1], theta[2], E, Jr)
+        np.testing.assert_allclose(E, so3.exp(theta), rtol=0, atol=2e-15)
+        np.testing.assert_allclose(Jr, so3.right_jacobian(theta), rtol=0, atol=2e-15)
+        W2 = so3.hat(theta) @ so3.hat(theta)
+        np.testing.assert_allclose(np.eye(3) + c * W2, Jr @ Jr.T, rtol=0, atol=2e-15)
+    # and near the switch-over ours stays at round-off: compare with a 2-term-longer series
+    for t in (1.0001e-4, 2e-4, 5e-4):
+        theta = dirs[0] * t
+        exp_and_right_jacobian(theta[0], theta[1], theta[2], E, Jr)
+        b = 0.5 - t**2 / 24 + t**4 / 720 - t**6 / 40320
+        c = 1 / 6 - t**2 / 120 + t**4 / 5040 - t**6 / 362880
+        W = so3.hat(theta)
+        np.testing.assert_allclose(Jr, np.eye(3) - b * W + c * W @ W, rtol=0, atol=3e-16)

@@ -99,11 +99,20 @@ def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
     if validate is not None:
         try:
             validate()
-        except ValueError as exc:
-            # validate() raises ValueError(key, problem), the key relative to cls
-            key, problem = (exc.args + ("invalid",))[:2] if len(exc.args) >= 2 else ("", str(exc))
-            raise ConfigError(source, f"key '{prefix}{key}' {problem}") from None
+        except ValueError as exc:  # the key relative to cls
+            raise config_error(source, exc, key_prefix=prefix) from None
     return obj
+
+
+def config_error(source: str, exc: ValueError, key_prefix: str = "", prefix: str = "") -> ConfigError:
+    """The ConfigError of a validate()-style ValueError(key, problem) about the config from `source`."""
+    key, problem = exc.args[:2] if len(exc.args) >= 2 else ("", str(exc))
+    return ConfigError(source, f"{prefix}key '{key_prefix}{key}' {problem}")
+
+
+def config_source(path: str | Path | None, overrides: typing.Iterable[str] = ()) -> str:
+    """Where load_config(cls, path, overrides) says a config came from (its errors name it)."""
+    return "--set" if list(overrides) else ("defaults" if path is None else str(path))
 
 
 def config_from_dict(cls: type[T], data: dict, source: str) -> T:

@@ -1,9 +1,10 @@
 """The back end of `vio optimize` (paper Sec. IV, VI-D/E, VII, App. D): MAP smoothing of all
-keyframe states x_i = [R_i, p_i, v_i, b_i] with iSAM2, batch Levenberg-Marquardt or a fixed-lag smoother.
+keyframe states x_i = [R_i, p_i, v_i, b_i].
 
-Modules: config (configs/optimize.yaml), factors (the GTSAM factors), initialisation (first
-state), smoother (the graph and the solvers), outputs (OUTDIR files), run (the one call the CLI
-makes), simulated (the same on an in-memory `vio simulate` dataset), errors (BackendError).
+Modules: config (configs/optimize.yaml), problem (what it estimates from), initialisation (the
+first state), factors (the GTSAM factors), graph (the factor graph, keyframe by keyframe), solvers/
+(isam2, batch, fixed_lag: one module per solver), optimize (the one loop that drives any solver),
+checks (runaway estimates), errors (BackendError).
 
 Conventions (they trip users of these tools):
 * GTSAM's IMU covariances (PreintegrationParams) are continuous-time densities squared; GTSAM
@@ -14,6 +15,4 @@ Conventions (they trip users of these tools):
   factors' body_P_sensor (T_BC).
 * gtsam.imuBias.ConstantBias vectors are [acc, gyro]; the paper and Preintegrated use gyro first.
 * Pose3 tangent and marginals are [rotation, translation] with the right perturbation (body frame).
-* `--solver fixed-lag` (fixed_lag: gtsam.IncrementalFixedLagSmoother over the last fixed_lag.lag_s
-  seconds) returns each keyframe's estimate and marginal from when it left the window.
 """

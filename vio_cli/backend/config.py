@@ -5,7 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from vio_cli.imu.still import StaticInitConfig  # the still-period detection, shared with the front end
+from vio_cli.backend.solvers import solver_names
+from vio_cli.imu.config import StaticInitConfig  # the still-period detection, shared with the front end
+
+ImuFactorKind = Literal["ours", "gtsam"]
+InitSource = Literal["groundtruth", "static"]
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,7 @@ class VisionConfig:
     # grown copy (removeFactorIndices); "affected-keys" grows it in place and tells iSAM2 through
     # ISAM2UpdateParams.newAffectedKeys, which needs cacheLinearizedFactors off (iSAM2 would reuse
     # the stale linearisation), so every factor in the re-eliminated cliques is relinearised,
-    # our Python IMU factors included: 2.5 ms vs 1.3 ms per update (benchmarks/bench_optimize.py)
+    # our Python IMU factors included, which makes it the slower one (benchmarks/bench_optimize.py)
     growth: Literal["affected-keys", "replace"] = "replace"
 
     def validate(self) -> None:
@@ -178,12 +182,13 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class OptimizeConfig:
-    # isam2: full smoothing; batch: Levenberg-Marquardt; fixed-lag: iSAM2 over a sliding window
-    solver: Literal["isam2", "batch", "fixed-lag"] = "isam2"
+    # a module of vio_cli.backend.solvers: isam2 (full smoothing), batch (Levenberg-Marquardt),
+    # fixed-lag (iSAM2 over a sliding window)
+    solver: str = "isam2"
     # "ours": gtsam.CustomFactor on vio_cli.imu.factor_math (eq. 45, App. C) from the .npz;
     # "gtsam": GTSAM's native ImuFactor integrated from the dataset's raw samples
-    imu_factor: Literal["ours", "gtsam"] = "ours"
-    init: Literal["groundtruth", "static"] = "groundtruth"
+    imu_factor: ImuFactorKind = "ours"
+    init: InitSource = "groundtruth"
     # GTSAM ImuFactor only: covariance of the position integration (small: our model has none)
     integration_sigma: float = 1e-4
     prior: PriorConfig = field(default_factory=PriorConfig)
@@ -196,6 +201,8 @@ class OptimizeConfig:
     output: OutputConfig = field(default_factory=OutputConfig)
 
     def validate(self) -> None:
+        if self.solver not in solver_names():
+            raise ValueError("solver", f"must be one of {', '.join(solver_names())}; got {self.solver!r}")
         if not self.integration_sigma > 0:
             raise ValueError("integration_sigma", f"must be positive, got {self.integration_sigma}")
         if self.solver == "fixed-lag" and self.vision.growth == "affected-keys":

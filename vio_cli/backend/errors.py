@@ -1,7 +1,7 @@
 """Numerical failures of the back end, reported as one line naming keyframe and variable.
 
 BackendError is an InputError (the estimate failed on *these* inputs), so library callers
-catch one type; `vio optimize` prints it like any input error but exits with code 3, so that
+catch one type; the CLI prints it like any input error but exits with code 3, so that
 scripts can tell a numerical failure (3) from malformed input (2).
 """
 
@@ -20,6 +20,8 @@ _VARIABLES = {"x": "pose", "v": "velocity", "b": "bias"}
 
 
 class BackendError(InputError):
+    exit_code = EXIT_NUMERICAL_FAILURE
+
     def __init__(self, problem: str):
         super().__init__(None, problem)
 

@@ -19,11 +19,10 @@ import numpy as np
 from gtsam.symbol_shorthand import B, V, X
 
 from vio_cli.backend.config import PriorConfig, VisionConfig
+from vio_cli.data import CameraSensor, ImuSamples, Preintegrated
 from vio_cli.imu.factor_math import imu_residual_jacobians
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import interval_steps
-from vio_cli.imu.preintegrated import Preintegrated
-from vio_cli.io.euroc import CameraSensor, ImuSamples
 
 __all__ = ["X", "V", "B", "imu_custom_factor", "gtsam_imu_factor", "gtsam_preintegration",
            "gtsam_preintegration_params", "bias_random_walk_factor", "prior_factors", "SmartFactorMaker", "make_bias", "bias_vectors"]

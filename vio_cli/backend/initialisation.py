@@ -11,9 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from vio_cli.data import GroundTruth, ImuSamples, interpolate_groundtruth
+from vio_cli.geometry.rigid import gravity_aligned_rotation
+from vio_cli.imu.config import StaticInitConfig
+from vio_cli.imu.still import still_period
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import GroundTruth, ImuSamples, interpolate_groundtruth
-from vio_cli.imu.still import StaticInitConfig, gravity_aligned_rotation, still_period
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,10 @@
 """Entry point of the `vio` command: a click group whose subcommands live in cli/commands/.
 
-Each module in vio_cli/cli/commands/ defines a click command named `command`; the
-group registers every one it finds, so a stage adds its command without editing this
-file. Bad input (InputError) is printed as one line on stderr with exit code 2.
+Each module in vio_cli/cli/commands/ defines a click command named `command`; the group lists the
+modules there without importing them and imports one only when it is needed (its help, or running
+it), so a stage adds its command without editing this file and `vio --help` stays fast. The command
+modules themselves import the stage libraries (GTSAM, OpenCV, evo, ...) only when they run.
+Bad input (InputError) is printed as one line on stderr with exit code 2 (3 for a numerical failure).
 """
 
 from __future__ import annotations
@@ -23,8 +25,16 @@ PIPELINE_ORDER = ["simulate", "track", "preintegrate", "optimize", "evaluate", "
 
 class VioGroup(click.Group):
     def list_commands(self, ctx):
-        names = list(self.commands)
+        from vio_cli.cli import commands
+
+        names = [m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_")]
         return sorted(names, key=lambda n: (PIPELINE_ORDER.index(n) if n in PIPELINE_ORDER else 99, n))
+
+    def get_command(self, ctx, name):
+        if name not in self.list_commands(ctx):
+            return None
+        cmd = getattr(importlib.import_module(f"vio_cli.cli.commands.{name}"), "command", None)
+        return cmd if isinstance(cmd, click.Command) else None
 
     def invoke(self, ctx):
         try:
@@ -32,7 +42,7 @@ class VioGroup(click.Group):
         except InputError as exc:
             cmd = ctx.invoked_subcommand or ""
             click.echo(f"vio {cmd}: error: {exc}".replace("  ", " "), err=True)
-            sys.exit(2)
+            sys.exit(exc.exit_code)
 
 
 @click.group(cls=VioGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -42,19 +52,6 @@ def cli():
 
     Each stage reads and writes files, so shells, Makefiles and CI can chain them.
     """
-
-
-def _register_commands(group: click.Group) -> None:
-    from vio_cli.cli import commands
-
-    for info in pkgutil.iter_modules(commands.__path__):
-        module = importlib.import_module(f"vio_cli.cli.commands.{info.name}")
-        cmd = getattr(module, "command", None)
-        if isinstance(cmd, click.Command):
-            group.add_command(cmd)
-
-
-_register_commands(cli)
 
 
 def _interrupt_on_sigterm(signum, frame):
@@ -73,5 +70,15 @@ def main() -> None:
         exc.show()
         sys.exit(exc.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort):
-        click.echo("vio: interrupted; no partial outputs were left behind", err=True)
-        sys.exit(130)
+        _interrupted()
+    except ImportError as exc:
+        # the stage libraries are imported when a command runs: an interrupt while a C extension
+        # initialises surfaces as its ImportError
+        if isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            _interrupted()
+        raise
+
+
+def _interrupted() -> None:
+    click.echo("vio: interrupted; no partial outputs were left behind", err=True)
+    sys.exit(130)

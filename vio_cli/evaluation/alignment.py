@@ -13,6 +13,7 @@ from evo.core.geometry import GeometryException
 from evo.core.trajectory import PoseTrajectory3D
 
 from vio_cli.geometry import so3
+from vio_cli.geometry.rigid import rotation_z
 from vio_cli.io.errors import InputError
 
 
@@ -42,11 +43,6 @@ class Alignment:
         return out
 
 
-def yaw_rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def posyaw_alignment(p_est: np.ndarray, p_gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotation about z and translation minimising sum |Rz(theta) p_est + t - p_gt|^2 (closed form).
 
@@ -59,7 +55,7 @@ def posyaw_alignment(p_est: np.ndarray, p_gt: np.ndarray) -> tuple[np.ndarray, n
     mu_e, mu_g = p_est.mean(axis=0), p_gt.mean(axis=0)
     e, g = p_est - mu_e, p_gt - mu_g
     theta = np.arctan2(np.sum(g[:, 1] * e[:, 0] - g[:, 0] * e[:, 1]), np.sum(g[:, 0] * e[:, 0] + g[:, 1] * e[:, 1]))
-    R = yaw_rotation(theta)
+    R = rotation_z(theta)
     return R, mu_g - R @ mu_e
 
 
@@ -67,11 +63,7 @@ def best_yaw_between(R_est: np.ndarray, R_gt: np.ndarray) -> np.ndarray:
     """Rotation about z bringing the heading of R_est (..., 3, 3) closest to R_gt (rpg's get_best_yaw):
     maximises trace(Rz R_est R_gt^T)."""
     C = R_gt @ np.swapaxes(R_est, -1, -2)  # want Rz ~ C
-    theta = np.arctan2(C[..., 1, 0] - C[..., 0, 1], C[..., 0, 0] + C[..., 1, 1])
-    c, s = np.cos(theta), np.sin(theta)
-    Rz = np.zeros(theta.shape + (3, 3))
-    Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1], Rz[..., 2, 2] = c, -s, s, c, 1.0
-    return Rz
+    return rotation_z(np.arctan2(C[..., 1, 0] - C[..., 0, 1], C[..., 0, 0] + C[..., 1, 1]))
 
 
 def fit_alignment(est: PoseTrajectory3D, gt: PoseTrajectory3D, method: str, source: str | None = None) -> Alignment:

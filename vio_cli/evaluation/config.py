@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-ALIGNMENTS = ("posyaw", "se3", "sim3", "none")
+AlignmentMethod = Literal["posyaw", "se3", "sim3", "none"]
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ class PlotConfig:
 
 @dataclass(frozen=True)
 class EvaluateConfig:
-    align: Literal["posyaw", "se3", "sim3", "none"] = "posyaw"
+    align: AlignmentMethod = "posyaw"
     association: AssociationConfig = field(default_factory=AssociationConfig)
     rpe: RpeConfig = field(default_factory=RpeConfig)
     relative_error: RelativeErrorConfig = field(default_factory=RelativeErrorConfig)

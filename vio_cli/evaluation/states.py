@@ -4,26 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from vio_cli.data import GroundTruth, UpdateTimes, interpolate_groundtruth
 from vio_cli.evaluation.alignment import Alignment
-from vio_cli.evaluation.data import States, Timing
 from vio_cli.evaluation.statistics import summary
 
 
-def _interp(t_query: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.stack([np.interp(t_query, t, x[:, k]) for k in range(x.shape[1])], axis=1)
-
-
-def state_errors(est: States, gt: States, alignment: Alignment, max_diff_s: float) -> dict | None:
-    """Velocity and bias errors at the estimate's state times inside the ground truth's span
-    (the ground truth, 200 Hz in EuRoC, is interpolated linearly). Biases are body-frame
-    quantities and need no alignment; velocities are rotated (and scaled) like the positions."""
-    keep = (est.t_s >= gt.t_s[0] - max_diff_s) & (est.t_s <= gt.t_s[-1] + max_diff_s)
+def state_errors(est: GroundTruth, gt: GroundTruth, alignment: Alignment, max_diff_s: float) -> dict | None:
+    """Velocity and bias errors at the estimate's state times inside the ground truth's span, widened
+    by max_diff_s (the ground truth, 200 Hz in EuRoC, is interpolated linearly, and held at its ends).
+    Biases are body-frame quantities and need no alignment; velocities are rotated (and scaled) like
+    the positions."""
+    margin = int(round(max_diff_s * 1e9))
+    keep = (est.t_ns >= gt.t_ns[0] - margin) & (est.t_ns <= gt.t_ns[-1] + margin)
     if keep.sum() == 0:
         return None
-    t = est.t_s[keep]
-    dv = alignment.s * est.v[keep] @ alignment.R.T - _interp(t, gt.t_s, gt.v)
-    dbg = est.bg[keep] - _interp(t, gt.t_s, gt.bg)
-    dba = est.ba[keep] - _interp(t, gt.t_s, gt.ba)
+    at = interpolate_groundtruth(gt, np.clip(est.t_ns[keep], gt.t_ns[0], gt.t_ns[-1]))
+    dv = alignment.s * est.v[keep] @ alignment.R.T - at.v
+    dbg = est.bg[keep] - at.bg
+    dba = est.ba[keep] - at.ba
     return {
         "num_states": int(keep.sum()),
         "velocity_rmse_m_s": summary(np.linalg.norm(dv, axis=1))["rmse"],
@@ -36,7 +34,7 @@ def state_errors(est: States, gt: States, alignment: Alignment, max_diff_s: floa
     }
 
 
-def timing_metrics(timing: Timing) -> dict:
+def timing_metrics(timing: UpdateTimes) -> dict:
     """Update time per keyframe (the paper's Fig. 16) and the factor count."""
     out = {"num_updates": int(len(timing.update_ms)), "update_ms": summary(timing.update_ms),
            "num_factors": summary(timing.num_factors)}

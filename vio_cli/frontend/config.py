@@ -1,4 +1,4 @@
-"""Front-end configuration (configs/euroc.yaml spells every key out)."""
+"""Front-end configuration (configs/frontend.yaml spells every key out)."""
 
 from __future__ import annotations
 

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from vio_cli.data import ImuSamples
 from vio_cli.geometry import so3
-from vio_cli.imu.still import StaticInitConfig, still_period
+from vio_cli.imu.config import StaticInitConfig
+from vio_cli.imu.still import still_period
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import ImuSamples
 
 
 def body_orientations(imu: ImuSamples, t_ns: np.ndarray) -> np.ndarray:

@@ -12,26 +12,20 @@ observations are output (tracks.csv), with feature ids stable along each track.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable, Iterable
 
 import cv2
 import numpy as np
 
-from vio_cli.frontend.camera import CameraModel
+from vio_cli.data import Frame, FrontendStats, GroundTruth, ImuSamples, Tracks, interpolate_groundtruth
 from vio_cli.frontend.config import FrontendConfig
 from vio_cli.frontend.detection import FeatureDetector
-from vio_cli.frontend.frames import Frame, iter_frames, list_frames
 from vio_cli.frontend.gyro import body_orientations, camera_rotations_between, static_gyro_bias
 from vio_cli.frontend.outliers import five_point_ransac, two_point_ransac
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import ImuSamples, read_camera_sensor, read_groundtruth, groundtruth_path, read_imu
-from vio_cli.io.tracks import Tracks
-
-STATS_HEADER = "timestamp_ns,tracked,new,rejected,is_keyframe,time_ms"
 
 
 @dataclass(frozen=True)
@@ -56,26 +50,6 @@ class FrameReport:
 
 
 @dataclass(frozen=True)
-class FrontendStats:
-    """Per processed frame; columns of frontend_stats.csv plus the timing breakdown and decode time."""
-
-    t_ns: np.ndarray
-    tracked: np.ndarray
-    new: np.ndarray
-    rejected: np.ndarray
-    is_keyframe: np.ndarray
-    time_ms: np.ndarray
-    detect_ms: np.ndarray
-    track_ms: np.ndarray
-    reject_ms: np.ndarray
-    keyframe_ms: np.ndarray
-    decode_ms: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.t_ns)
-
-
-@dataclass(frozen=True)
 class TrackingResult:
     tracks: Tracks  # keyframe observations (tracks.csv)
     stats: FrontendStats
@@ -85,8 +59,7 @@ class TrackingResult:
 
     def track_lengths(self) -> np.ndarray:
         """Number of keyframe observations of each output track."""
-        _, counts = np.unique(self.tracks.feature_id, return_counts=True)
-        return counts
+        return self.tracks.track_lengths()
 
 
 class FeatureTracker:
@@ -267,7 +240,7 @@ def keep_long_tracks(tracks: Tracks, min_observations: int) -> Tracks:
     """The rows of tracks observed at least min_observations times."""
     ids, counts = np.unique(tracks.feature_id, return_counts=True)
     keep = np.isin(tracks.feature_id, ids[counts >= min_observations])
-    return Tracks(t_ns=tracks.t_ns[keep], feature_id=tracks.feature_id[keep], uv=tracks.uv[keep])
+    return tracks.select(keep)
 
 
 def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: FrontendConfig,
@@ -330,46 +303,21 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
     return TrackingResult(tracks=tracks, stats=stats, all_frames=all_frames, gyro_ms=gyro_ms)
 
 
-def debias_gyro(dataset: Path, imu: ImuSamples, config: FrontendConfig, warn=None) -> tuple[ImuSamples, np.ndarray]:
-    """imu0 with the gyro bias removed, per config.tracking.gyro_bias_source, and the mean bias removed."""
+def debias_gyro(imu: ImuSamples, config: FrontendConfig, groundtruth: GroundTruth | None = None,
+                warn: Callable[[str], None] | None = None) -> tuple[ImuSamples, np.ndarray]:
+    """imu with the gyro bias removed, per config.tracking.gyro_bias_source, and the (mean) bias removed.
+
+    gyro_bias_source groundtruth needs `groundtruth` (its bias at each sample, held at the first and
+    last value outside its span)."""
     tc = config.tracking
     if tc.gyro_bias_source == "groundtruth":
-        if not groundtruth_path(dataset).is_file():
-            raise InputError(groundtruth_path(dataset), "tracking.gyro_bias_source is 'groundtruth' but the "
-                                                        "dataset has no ground truth")
-        gt = read_groundtruth(dataset)
-        bias = np.column_stack([np.interp(imu.t_ns, gt.t_ns, gt.bg[:, k]) for k in range(3)])
-        return ImuSamples(imu.t_ns, imu.gyro - bias, imu.acc), bias.mean(axis=0)
+        if groundtruth is None:
+            raise ValueError("gyro_bias_source groundtruth needs the ground truth")
+        at = interpolate_groundtruth(groundtruth, np.clip(imu.t_ns, groundtruth.t_ns[0], groundtruth.t_ns[-1]))
+        return ImuSamples(imu.t_ns, imu.gyro - at.bg, imu.acc), at.bg.mean(axis=0)
     bias = static_gyro_bias(imu) if tc.gyro_bias_source == "static-start" else None
     if bias is None:
         if tc.gyro_bias_source == "static-start" and warn is not None:
             warn("imu0 does not start still; the gyro prediction uses tracking.gyro_bias")
         bias = np.asarray(tc.gyro_bias, dtype=float)
     return ImuSamples(imu.t_ns, imu.gyro - bias, imu.acc), bias
-
-
-def track_dataset(dataset: str | Path, config: FrontendConfig, record_all_frames: bool = False,
-                  on_frame: Callable[[FrameReport], None] | None = None,
-                  warn: Callable[[str], None] | None = None, on_start: Callable[[int], None] | None = None
-                  ) -> TrackingResult:
-    """Run the front end on an ASL folder (mav0/cam0 images + sensor.yaml, mav0/imu0)."""
-    dataset = Path(dataset)
-    sensor = read_camera_sensor(dataset)
-    camera = CameraModel.from_sensor(sensor)
-    imu = read_imu(dataset)
-    policy = config.image.on_bad_image
-    frame_list = list_frames(dataset, config.image.stride, policy, warn)
-    if on_start is not None:
-        on_start(len(frame_list))
-    imu, bias = debias_gyro(dataset, imu, config, warn)
-    frames = iter_frames(frame_list, sensor.resolution, policy, warn)
-    result = track_sequence(frames, camera, config, R_BC=sensor.T_BS[:3, :3], imu=imu,
-                            frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames, on_frame=on_frame)
-    return dataclasses.replace(result, gyro_bias=bias)
-
-
-def format_stats(stats: FrontendStats) -> str:
-    lines = [STATS_HEADER]
-    for row in zip(stats.t_ns, stats.tracked, stats.new, stats.rejected, stats.is_keyframe, stats.time_ms):
-        lines.append(f"{int(row[0])},{int(row[1])},{int(row[2])},{int(row[3])},{int(row[4])},{row[5]:.3f}")
-    return "\n".join(lines) + "\n"

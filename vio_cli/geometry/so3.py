@@ -9,11 +9,20 @@ of R instead of its skew part, which vanishes).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-# Below this angle the closed forms lose digits to cancellation (1 - cos x, x - sin x);
-# the Taylor series used instead are accurate to ~1e-16 there.
-_SMALL_ANGLE = 1e-4
+
+
+@functools.cache
+def _kernels():
+    """The compiled kernels (vio_cli.geometry.kernels), imported when first needed: numba is heavy."""
+    from vio_cli.geometry import kernels
+
+    return kernels
+
+
 # Log reads the axis from the symmetric part of R above pi - _NEAR_PI (see `log`).
 _NEAR_PI = 0.1
 
@@ -38,26 +47,19 @@ def vee(S: np.ndarray) -> np.ndarray:
 
 
 def _angle_coefficients(phi: np.ndarray):
-    """theta, theta^2 and the three series-safe coefficients shared by Exp and Jr.
-
-    a = sin(t)/t, b = (1-cos t)/t^2, c = (t - sin t)/t^3.
-    """
+    """theta^2 and the coefficients a, b, c shared by Exp and Jr (vio_cli.geometry.kernels)."""
     t2 = np.einsum("...i,...i->...", phi, phi)
-    t = np.sqrt(t2)
-    small = t < _SMALL_ANGLE
-    ts = np.where(small, 1.0, t)  # avoid 0/0 in the branch that is discarded
-    a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(ts) / ts)
-    # 1 - cos t = 2 sin^2(t/2): no cancellation just above the series threshold (the plain form
-    # lost ~1e-8 relative in b there, i.e. ~2e-13 absolute in Jr at t ~ 1e-4)
-    b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, 2.0 * np.sin(0.5 * ts) ** 2 / (ts * ts))
-    c = np.where(small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0, (ts - np.sin(ts)) / (ts ** 3))
-    return t, t2, a, b, c
+    k = _kernels()
+    # the compiled loops evaluate both branches of the series switch-over (vectorised, then
+    # selected), so 0/0 in the discarded one raises numpy's floating-point flags: not an error
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return t2, k.exp_coefficient_a(t2), k.exp_coefficient_b(t2), k.exp_coefficient_c(t2)
 
 
 def exp(phi: np.ndarray) -> np.ndarray:
     """Exp: R^3 -> SO(3), Rodrigues' formula (eq. 3, 6)."""
     phi = np.asarray(phi, dtype=float)
-    _, _, a, b, _ = _angle_coefficients(phi)
+    _, a, b, _ = _angle_coefficients(phi)
     W = hat(phi)
     W2 = W @ W
     return np.eye(3) + a[..., None, None] * W + b[..., None, None] * W2
@@ -77,7 +79,7 @@ def log(R: np.ndarray) -> np.ndarray:
     sin_t = np.linalg.norm(skew, axis=-1)
     t = np.arctan2(sin_t, cos_t)  # better conditioned than arccos near 0 and pi
 
-    small = t < _SMALL_ANGLE
+    small = t < _kernels().SMALL_ANGLE
     # t / sin(t) amplifies rounding in R by 1/sin(t) (5e-13 at pi - 1e-3); the symmetric-part
     # branch below is accurate to ~eps for any t > pi/2, so use it well before pi.
     near_pi = t > np.pi - _NEAR_PI
@@ -106,7 +108,7 @@ def log(R: np.ndarray) -> np.ndarray:
 def right_jacobian(phi: np.ndarray) -> np.ndarray:
     """Right Jacobian Jr of SO(3) (eq. 8): Exp(phi + d) ~ Exp(phi) Exp(Jr(phi) d), eq. 7."""
     phi = np.asarray(phi, dtype=float)
-    _, _, _, b, c = _angle_coefficients(phi)
+    _, _, b, c = _angle_coefficients(phi)
     W = hat(phi)
     return np.eye(3) - b[..., None, None] * W + c[..., None, None] * (W @ W)
 
@@ -122,7 +124,7 @@ def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
     phi = np.asarray(phi, dtype=float)
     t2 = np.einsum("...i,...i->...", phi, phi)
     t = np.sqrt(t2)
-    small = t < _SMALL_ANGLE
+    small = t < _kernels().SMALL_ANGLE
     ts = np.where(small, 1.0, t)
     d = np.where(
         small,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vio_cli.geometry import so3
-from vio_cli.imu.preintegrated import Preintegrated
+from vio_cli.data import Preintegrated
 
 
 @dataclass(frozen=True)

@@ -33,14 +33,10 @@ order [rot, pos, vel] and velocity/position errors in the frame of dR_ij (its re
 p + R dp). With T = blockdiag(I, dR_ij, dR_ij) and the reordering, T cov_gtsam T^T equals this
 module's cov to round-off (tests/test_preintegration.py); reordering alone is not enough.
 
-Speed: the per-step recursion is compiled with numba (one kernel serves one interval or
-thousands). A numpy version batched across intervals cannot reach the 5x target over a Python
-loop feeding gtsam (benchmarks/bench_preintegration.py): one stacked (K,3,3) @ (K,3,3)
-product costs ~0.8 ms at K = 14400 here, the recursion needs 13 of them per step even with
-the block structure, i.e. >= 0.5 s for an hour of 200 Hz IMU against ~1.1 s for the gtsam
-loop. Compiled, the block structure of A and B (identity and zero blocks of eq. 62) is used
-directly: only the six distinct 3x3 blocks of Sigma are propagated, never a dense 9x9 product,
-and the accelerometer noise term needs no rotation (R R^T = I); ~0.15 s for the hour.
+The per-step recursion is compiled with numba (one kernel serves one interval or thousands): it
+uses the block structure of A and B in eq. 62 directly (only the six distinct 3x3 blocks of Sigma
+are propagated, never a dense 9x9 product, and the accelerometer noise term needs no rotation since
+R R^T = I), which numpy batched across intervals cannot (benchmarks/bench_preintegration.py).
 """
 
 from __future__ import annotations
@@ -51,93 +47,15 @@ from typing import Callable
 import numba
 import numpy as np
 
+from vio_cli.data import ImuSamples, Preintegrated
+from vio_cli.geometry.kernels import exp_and_right_jacobian, mat3_mul, mat3_mult, mat3_tmul
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegrated import Preintegrated
-from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import GroundTruth, ImuSamples
-from vio_cli.io.tracks import read_tracks
-
-_SMALL_ANGLE = 1e-4  # same switch-over to Taylor series as vio_cli.geometry.so3
 
 
 # ---------------------------------------------------------------------------------------------
 # compiled kernel: one implementation of eq. 31-37, 59-63 and the Jacobians after eq. 69, for
 # any number of intervals laid out as ragged sequences of held samples.
-
-
-@numba.njit(cache=True, inline="always")
-def _exp_and_jr(tx, ty, tz, E, Jr):
-    """E = Exp(theta) (eq. 3), Jr = Jr(theta) (eq. 8); returns the W^2 coefficient of Jr Jr^T.
-
-    Scalar twin of so3.exp / so3.right_jacobian (same series switch-over and half-angle form
-    of 1 - cos t) for the compiled loop; tests/test_preintegration.py checks they agree to 2e-15.
-    """
-    t2 = tx * tx + ty * ty + tz * tz
-    t = np.sqrt(t2)
-    if t < _SMALL_ANGLE:
-        a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
-        b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
-        c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
-    else:
-        # half-angle forms: 1 - cos t = 2 sin^2(t/2) has no cancellation near the switch-over
-        sh = np.sin(0.5 * t)
-        s = 2.0 * sh * np.cos(0.5 * t)
-        a = s / t
-        b = 2.0 * sh * sh / t2
-        c = (t - s) / (t2 * t)
-    # W = hat(theta), W^2 = theta theta^T - t^2 I
-    for r in range(3):
-        for q in range(3):
-            E[r, q] = 0.0
-            Jr[r, q] = 0.0
-    th = (tx, ty, tz)
-    for r in range(3):
-        for q in range(3):
-            w2 = th[r] * th[q] - (t2 if r == q else 0.0)
-            E[r, q] += b * w2
-            Jr[r, q] += c * w2
-        E[r, r] += 1.0
-        Jr[r, r] += 1.0
-    # the W terms: E += a W, Jr -= b W
-    E[0, 1] -= a * tz
-    E[0, 2] += a * ty
-    E[1, 0] += a * tz
-    E[1, 2] -= a * tx
-    E[2, 0] -= a * ty
-    E[2, 1] += a * tx
-    Jr[0, 1] += b * tz
-    Jr[0, 2] -= b * ty
-    Jr[1, 0] -= b * tz
-    Jr[1, 2] += b * tx
-    Jr[2, 0] += b * ty
-    Jr[2, 1] -= b * tx
-    # Jr Jr^T = I + (2c - b^2) W^2 + c^2 W^4 and W^4 = -t^2 W^2
-    return 2.0 * c - b * b - c * c * t2
-
-
-@numba.njit(cache=True, inline="always")
-def _mm(A, B, out):
-    """out = A @ B (3x3)."""
-    for r in range(3):
-        for q in range(3):
-            out[r, q] = A[r, 0] * B[0, q] + A[r, 1] * B[1, q] + A[r, 2] * B[2, q]
-
-
-@numba.njit(cache=True, inline="always")
-def _mtm(A, B, out):
-    """out = A^T @ B (3x3)."""
-    for r in range(3):
-        for q in range(3):
-            out[r, q] = A[0, r] * B[0, q] + A[1, r] * B[1, q] + A[2, r] * B[2, q]
-
-
-@numba.njit(cache=True, inline="always")
-def _mmt(A, B, out):
-    """out = A @ B^T (3x3)."""
-    for r in range(3):
-        for q in range(3):
-            out[r, q] = A[r, 0] * B[q, 0] + A[r, 1] * B[q, 1] + A[r, 2] * B[q, 2]
 
 
 @numba.njit(cache=True)
@@ -200,7 +118,7 @@ def _preintegrate_kernel(gyro, acc, dt, offsets, bias_gyro, bias_acc, var_g, var
             # bias-corrected sample, held over [s_m, s_m + h) (eq. 31)
             for r in range(3):
                 th[r] = (gyro[m, r] - bias_gyro[k, r]) * h
-            w2c = _exp_and_jr(th[0], th[1], th[2], E, Jr)
+            w2c = exp_and_right_jacobian(th[0], th[1], th[2], E, Jr)
             for r in range(3):
                 ac[r] = acc[m, r] - bias_acc[k, r]
             for r in range(3):
@@ -214,12 +132,12 @@ def _preintegrate_kernel(gyro, acc, dt, offsets, bias_gyro, bias_acc, var_g, var
             # B = [[Jr h 0] [0 R h] [0 R h^2/2]], Sigma_eta = diag(var_g/h I, var_a/h I).
             # Rows of A Sigma: X0j = E^T P0j, X1j = F P0j + P1j, X2j = F P0j h/2 + h P1j + P2j;
             # then Sigma' = (A Sigma) A^T block by block.
-            _mtm(E, P00, X00)
-            _mtm(E, P01, X01)
-            _mtm(E, P02, X02)
-            _mm(M, P00, T0)  # = -F P00 / h
-            _mm(M, P01, T1)
-            _mm(M, P02, T2)
+            mat3_tmul(E, P00, X00)
+            mat3_tmul(E, P01, X01)
+            mat3_tmul(E, P02, X02)
+            mat3_mul(M, P00, T0)  # = -F P00 / h
+            mat3_mul(M, P01, T1)
+            mat3_mul(M, P02, T2)
             for r in range(3):
                 for q in range(3):
                     X10[r, q] = -h * T0[r, q] + P01[q, r]
@@ -235,18 +153,18 @@ def _preintegrate_kernel(gyro, acc, dt, offsets, bias_gyro, bias_acc, var_g, var
                     T2[r, q] = x12
                     T3[r, q] = x21
                     P22[r, q] = x22
-            _mm(X00, E, P00)  # Sigma'00 = E^T P00 E
-            _mmt(X00, M, T0)  # X00 F^T = -h X00 M^T
+            mat3_mul(X00, E, P00)  # Sigma'00 = E^T P00 E
+            mat3_mult(X00, M, T0)  # X00 F^T = -h X00 M^T
             for r in range(3):
                 for q in range(3):
                     P01[r, q] = -h * T0[r, q] + X01[r, q]
                     P02[r, q] = -h2 * T0[r, q] + h * X01[r, q] + X02[r, q]
-            _mmt(X10, M, T0)  # X10 F^T
+            mat3_mult(X10, M, T0)  # X10 F^T
             for r in range(3):
                 for q in range(3):
                     P11[r, q] = -h * T0[r, q] + T1[r, q]
                     P12[r, q] = -h2 * T0[r, q] + h * T1[r, q] + T2[r, q]
-            _mmt(X20, M, T0)  # X20 G^T with G = F h/2
+            mat3_mult(X20, M, T0)  # X20 G^T with G = F h/2
             for r in range(3):
                 for q in range(3):
                     P22[r, q] += -h2 * T0[r, q] + h * T3[r, q]
@@ -262,14 +180,14 @@ def _preintegrate_kernel(gyro, acc, dt, offsets, bias_gyro, bias_acc, var_g, var
                 P22[r, r] += var_a * h2 * h * 0.5
 
             # --- bias Jacobians (after eq. 69), from the values at k
-            _mm(M, JRg, T0)
+            mat3_mul(M, JRg, T0)
             for r in range(3):
                 for q in range(3):
                     JPa[r, q] += h * JVa[r, q] - h2 * R[r, q]
                     JPg[r, q] += h * JVg[r, q] - h2 * T0[r, q]
                     JVa[r, q] -= h * R[r, q]
                     JVg[r, q] -= h * T0[r, q]
-            _mtm(E, JRg, T1)
+            mat3_tmul(E, JRg, T1)
             for r in range(3):
                 for q in range(3):
                     JRg[r, q] = T1[r, q] - h * Jr[r, q]
@@ -278,7 +196,7 @@ def _preintegrate_kernel(gyro, acc, dt, offsets, bias_gyro, bias_acc, var_g, var
             for r in range(3):
                 p[r] += h * v[r] + h2 * Ra[r]
                 v[r] += h * Ra[r]
-            _mm(R, E, T1)
+            mat3_mul(R, E, T1)
             for r in range(3):
                 for q in range(3):
                     R[r, q] = T1[r, q]
@@ -421,8 +339,7 @@ def preintegrate_intervals(imu: ImuSamples, t_i_ns, t_j_ns, bias_gyro, bias_acc,
     return Preintegrated(
         t_i_ns=t_i_ns, t_j_ns=t_j_ns, dt=(t_j_ns - t_i_ns) * 1e-9, bias_gyro=bias_gyro, bias_acc=bias_acc,
         gravity=np.asarray(gravity, dtype=np.float64).reshape(3), num_samples=np.diff(offsets) + 1,
-        noise=np.array([noise.gyro_noise_density, noise.acc_noise_density, noise.gyro_random_walk,
-                        noise.acc_random_walk], dtype=np.float64),
+        noise=noise.as_array(),
         **out)
 
 
@@ -430,10 +347,6 @@ def consecutive_intervals(keyframe_times_ns) -> tuple[np.ndarray, np.ndarray]:
     """(t_i, t_j) of consecutive keyframes."""
     t = np.asarray(keyframe_times_ns, dtype=np.int64)
     return t[:-1], t[1:]
-
-
-# ---------------------------------------------------------------------------------------------
-# keyframe times and biases for the CLI
 
 
 def keyframe_times_at_rate(imu: ImuSamples, rate_hz: float, start_ns: int | None = None,
@@ -456,40 +369,3 @@ def keyframe_times_at_rate(imu: ImuSamples, rate_hz: float, start_ns: int | None
     if t1 < t0:
         return np.zeros(0, dtype=np.int64)
     return np.arange(t0, t1 + 1, period, dtype=np.int64)
-
-
-def read_keyframe_times(path: str | Path) -> np.ndarray:
-    """Keyframe times (int64 ns, increasing) from a tracks.csv or a plain file of timestamps.
-
-    A tracks.csv (header ``timestamp_ns,feature_id,u,v``) gives its distinct timestamps; any
-    other file must hold one integer nanosecond timestamp per line (blank lines and lines
-    starting with # are skipped), strictly increasing. At least two times are required.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    with open(path, "r", errors="replace") as fh:
-        first_line = fh.readline().strip()
-    if first_line.startswith("timestamp_ns"):
-        times = read_tracks(path).keyframe_times_ns
-    else:
-        times, _, _ = read_numeric_table(path, 1, delimiter=None, increasing_first=True)
-    if len(times) < 2:
-        raise InputError(path, f"need at least 2 keyframe times, found {len(times)}")
-    return np.asarray(times, dtype=np.int64)
-
-
-def bias_at_times(gt: GroundTruth, t_ns, source: str | Path | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Ground-truth gyro and accelerometer bias linearly interpolated at the times t_ns (K,3 each)."""
-    t_ns = np.asarray(t_ns, dtype=np.int64)
-    out = (t_ns < gt.t_ns[0]) | (t_ns > gt.t_ns[-1])
-    if out.any():
-        bad = int(t_ns[np.argmax(out)])
-        raise InputError(source, f"keyframe time {bad} ns is outside the ground-truth span "
-                                 f"[{int(gt.t_ns[0])}, {int(gt.t_ns[-1])}] ns")
-    # interpolate on times relative to the first row: int64 ns -> float64 keeps ns precision
-    x = (t_ns - gt.t_ns[0]).astype(np.float64)
-    xp = (gt.t_ns - gt.t_ns[0]).astype(np.float64)
-    bg = np.stack([np.interp(x, xp, gt.bg[:, c]) for c in range(3)], axis=1)
-    ba = np.stack([np.interp(x, xp, gt.ba[:, c]) for c in range(3)], axis=1)
-    return bg, ba

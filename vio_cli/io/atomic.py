@@ -93,3 +93,14 @@ def atomic_write_texts(texts: dict[Path, str]) -> None:
         for path, text in texts.items():
             tmp = stack.enter_context(atomic_output(path))
             tmp.write_text(text)
+
+
+def write_files(folder: str | Path, files: dict[str, bytes]) -> list[Path]:
+    """Write files (name -> bytes) into folder, each atomically; returns their paths."""
+    folder = ensure_output_dir(folder)
+    written = []
+    for name, data in files.items():
+        with atomic_output(folder / name) as tmp:
+            tmp.write_bytes(data)
+        written.append(folder / name)
+    return written

@@ -1,4 +1,8 @@
-"""Readers for EuRoC "ASL" folders: mav0/imu0, mav0/cam0, mav0/state_groundtruth_estimate0.
+"""EuRoC "ASL" folders: the one place that knows their layout, reading and writing.
+
+    DATASET/mav0/imu0/{data.csv,sensor.yaml}
+    DATASET/mav0/cam0/{data.csv,sensor.yaml,data/*.png}
+    DATASET/mav0/state_groundtruth_estimate0/data.csv      (optional)
 
 Conventions (as in the dataset): timestamps are integer nanoseconds; IMU rows are
 t, wx, wy, wz, ax, ay, az in the IMU (body) frame; ground-truth quaternions are w first
@@ -8,118 +12,127 @@ sensor's pose in the body frame (maps sensor coordinates to body coordinates).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from vio_cli.geometry import so3
-from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz
+from vio_cli.data import CameraFrames, CameraSensor, GroundTruth, ImuSamples, ImuSensor
+from vio_cli.geometry.camera import DISTORTION_MODELS
+from vio_cli.geometry.rigid import rigid_transform_problem
+from vio_cli.io.atomic import atomic_output, atomic_write_text
 from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
 from vio_cli.io.errors import InputError
 from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 
+IMU_HEADER = ("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+              "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]")
+CAMERA_HEADER = "#timestamp [ns],filename"
+GROUNDTRUTH_HEADER = ("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
+                      "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], b_w_RS_S_x [rad s^-1], "
+                      "b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], "
+                      "b_a_RS_S_z [m s^-2]")
 
-@dataclass(frozen=True)
-class ImuSamples:
-    """Raw IMU samples: t_ns (N,) int64, gyro (N,3) rad/s, acc (N,3) m/s^2, body frame."""
-
-    t_ns: np.ndarray
-    gyro: np.ndarray
-    acc: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.t_ns)
-
-    def slice_ns(self, t0_ns: int, t1_ns: int) -> "ImuSamples":
-        k = (self.t_ns >= t0_ns) & (self.t_ns <= t1_ns)
-        return ImuSamples(self.t_ns[k], self.gyro[k], self.acc[k])
+# distortion model names as sensor.yaml files spell them -> (our name, number of coefficients)
+_DISTORTIONS = {"radial-tangential": ("radial-tangential", 4), "radtan": ("radial-tangential", 4),
+                "equidistant": ("equidistant", 4), "none": ("none", 0), "pinhole": ("none", 0)}
+assert {name for name, _ in _DISTORTIONS.values()} == set(DISTORTION_MODELS)
 
 
-@dataclass(frozen=True)
-class ImuSensor:
-    """imu0/sensor.yaml: continuous-time noise densities and random walks."""
+class AslLayout:
+    """The files of an ASL folder whose mav0/ folder is `mav0`."""
 
-    rate_hz: float
-    gyro_noise_density: float  # rad / s / sqrt(Hz)
-    gyro_random_walk: float  # rad / s^2 / sqrt(Hz)
-    acc_noise_density: float  # m / s^2 / sqrt(Hz)
-    acc_random_walk: float  # m / s^3 / sqrt(Hz)
-    T_BS: np.ndarray = field(default_factory=lambda: np.eye(4))
-
-
-@dataclass(frozen=True)
-class CameraSensor:
-    """cam0/sensor.yaml: pinhole intrinsics, distortion, extrinsics T_BS, resolution."""
-
-    resolution: tuple[int, int]  # width, height
-    intrinsics: tuple[float, float, float, float]  # fu, fv, cu, cv
-    distortion_model: str  # "radial-tangential" | "equidistant" | "none"
-    distortion_coefficients: tuple[float, ...]
-    T_BS: np.ndarray
-    rate_hz: float
-    camera_model: str = "pinhole"
+    def __init__(self, mav0: Path):
+        self.mav0 = Path(mav0)
 
     @property
-    def K(self) -> np.ndarray:
-        fu, fv, cu, cv = self.intrinsics
-        return np.array([[fu, 0.0, cu], [0.0, fv, cv], [0.0, 0.0, 1.0]])
-
-
-@dataclass(frozen=True)
-class CameraFrames:
-    """cam0/data.csv: image timestamps and file names (relative to cam0/data/)."""
-
-    t_ns: np.ndarray
-    filenames: tuple[str, ...]
-    folder: Path
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """state_groundtruth_estimate0/data.csv: body pose, velocity and biases in the world."""
-
-    t_ns: np.ndarray
-    p: np.ndarray  # (N,3) position of the body in the world
-    q_wxyz: np.ndarray  # (N,4) orientation R_WB, w first
-    v: np.ndarray  # (N,3) world velocity
-    bg: np.ndarray  # (N,3) gyroscope bias
-    ba: np.ndarray  # (N,3) accelerometer bias
+    def imu_csv(self) -> Path:
+        return self.mav0 / "imu0" / "data.csv"
 
     @property
-    def R(self) -> np.ndarray:
-        return quat_wxyz_to_rotation(self.q_wxyz)
+    def imu_sensor(self) -> Path:
+        return self.mav0 / "imu0" / "sensor.yaml"
 
-    def __len__(self) -> int:
-        return len(self.t_ns)
+    @property
+    def groundtruth_csv(self) -> Path:
+        return self.mav0 / "state_groundtruth_estimate0" / "data.csv"
 
+    def camera_csv(self, camera: str = "cam0") -> Path:
+        return self.mav0 / camera / "data.csv"
 
-def interpolate_groundtruth(gt: GroundTruth, t_ns) -> GroundTruth:
-    """The ground truth at times t_ns (inside its span): position, velocity and biases linearly,
-    rotation along the geodesic R_a Exp(s Log(R_a^T R_b)) between the neighbouring samples."""
-    t_ns = np.asarray(t_ns, dtype=np.int64)
-    a = np.clip(np.searchsorted(gt.t_ns, t_ns, side="right") - 1, 0, len(gt) - 2)
-    # fractions from integer ns differences: float64 of absolute ns stamps would lose ~256 ns
-    s = ((t_ns - gt.t_ns[a]).astype(float) / (gt.t_ns[a + 1] - gt.t_ns[a]).astype(float))[:, None]
-    R = gt.R
-    R_t = R[a] @ so3.exp(s * so3.log(np.einsum("nji,njk->nik", R[a], R[a + 1])))
+    def camera_sensor(self, camera: str = "cam0") -> Path:
+        return self.mav0 / camera / "sensor.yaml"
 
-    def lerp(x):
-        return x[a] * (1.0 - s) + x[a + 1] * s
-
-    return GroundTruth(t_ns=t_ns, p=lerp(gt.p), q_wxyz=rotation_to_quat_wxyz(R_t), v=lerp(gt.v),
-                       bg=lerp(gt.bg), ba=lerp(gt.ba))
+    def camera_images(self, camera: str = "cam0") -> Path:
+        return self.mav0 / camera / "data"
 
 
-SENSOR_KEYS_IMU = ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density",
-                   "accelerometer_random_walk", "rate_hz")
+def is_asl_folder(folder: str | Path) -> bool:
+    folder = Path(folder)
+    return (folder / "mav0").is_dir() or (folder.name == "mav0" and folder.is_dir())
 
+
+def find_mav0(folder: str | Path) -> Path:
+    """The mav0/ folder of a dataset given either the dataset root or mav0 itself."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise InputError(folder, "dataset folder not found")
+    if (folder / "mav0").is_dir():
+        return folder / "mav0"
+    if folder.name == "mav0" and folder.is_dir():
+        return folder
+    raise InputError(folder, "not a EuRoC ASL folder (no mav0/ inside)")
+
+
+class EurocDataset:
+    """A EuRoC ASL folder as a vio_cli.data.Dataset: each part is read when first asked for, once."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.layout = AslLayout(find_mav0(root))
+        self.cameras = tuple(sorted(p.name for p in self.layout.mav0.glob("cam*") if p.is_dir())) or ("cam0",)
+
+    def __repr__(self) -> str:
+        return f"EurocDataset({str(self.root)!r})"
+
+    def file(self, part: str, camera: str = "cam0") -> Path:
+        paths = {"imu": self.layout.imu_csv, "imu_sensor": self.layout.imu_sensor,
+                 "camera_frames": self.layout.camera_csv(camera), "camera_sensor": self.layout.camera_sensor(camera),
+                 "groundtruth": self.layout.groundtruth_csv}
+        return paths[part]
+
+    @functools.cache
+    def imu(self) -> ImuSamples:
+        return read_imu_csv(self.layout.imu_csv)
+
+    @functools.cache
+    def imu_sensor(self) -> ImuSensor:
+        return read_imu_sensor_yaml(self.layout.imu_sensor)
+
+    @functools.cache
+    def camera_sensor(self, camera: str = "cam0") -> CameraSensor:
+        return read_camera_sensor_yaml(self.layout.camera_sensor(camera))
+
+    @functools.cache
+    def camera_frames(self, camera: str = "cam0") -> CameraFrames:
+        return read_camera_csv(self.layout.camera_csv(camera), self.layout.camera_images(camera))
+
+    def has_groundtruth(self) -> bool:
+        return self.layout.groundtruth_csv.is_file()
+
+    @functools.cache
+    def groundtruth(self) -> GroundTruth:
+        return read_groundtruth_csv(self.layout.groundtruth_csv)
+
+
+# ------------------------------------------------------------------------------------------- reading
 
 def load_sensor_yaml(path: str | Path) -> dict:
     """Parse a EuRoC sensor.yaml (OpenCV's '%YAML:1.0' directive is not valid for PyYAML)."""
     text = read_input_text(path)
     # blank the directive rather than drop it, so YAML error line numbers match the file
-    text = "\n".join("" if l.startswith("%YAML") else l for l in text.splitlines())
+    text = "\n".join("" if line.startswith("%YAML") else line for line in text.splitlines())
     doc = parse_yaml_mapping(text, path)
     if not doc:
         raise InputError(path, "expected a YAML mapping")
@@ -147,28 +160,14 @@ def _matrix4(doc: dict, key: str, path: Path) -> np.ndarray:
         M = np.asarray(data, dtype=float).reshape(4, 4)
     except (TypeError, ValueError):
         raise InputError(path, f"key '{key}' must be a 4x4 matrix (16 numbers, row-major)") from None
-    if not np.all(np.isfinite(M)):
-        raise InputError(path, f"key '{key}' has non-finite entries")
-    R = M[:3, :3]
-    if np.abs(R @ R.T - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0 or np.abs(M[3] - [0, 0, 0, 1]).max() > 1e-9:
-        raise InputError(path, f"key '{key}' is not a rigid transform")
+    problem = rigid_transform_problem(M)
+    if problem is not None:
+        raise InputError(path, f"key '{key}' {problem}")
     return M
 
 
-def mav0(folder: str | Path) -> Path:
-    """The mav0/ folder of a dataset given either the dataset root or mav0 itself."""
-    folder = Path(folder)
-    if not folder.exists():
-        raise InputError(folder, "dataset folder not found")
-    if (folder / "mav0").is_dir():
-        return folder / "mav0"
-    if folder.name == "mav0" and folder.is_dir():
-        return folder
-    raise InputError(folder, "not a EuRoC ASL folder (no mav0/ inside)")
-
-
-def read_imu_sensor(dataset: str | Path) -> ImuSensor:
-    path = mav0(dataset) / "imu0" / "sensor.yaml"
+def read_imu_sensor_yaml(path: str | Path) -> ImuSensor:
+    path = Path(path)
     doc = load_sensor_yaml(path)
     return ImuSensor(
         rate_hz=_number(doc, "rate_hz", path),
@@ -185,15 +184,8 @@ def read_imu_csv(path: str | Path) -> ImuSamples:
     return ImuSamples(t_ns=t, gyro=np.ascontiguousarray(rest[:, 0:3]), acc=np.ascontiguousarray(rest[:, 3:6]))
 
 
-def read_imu(dataset: str | Path) -> ImuSamples:
-    return read_imu_csv(mav0(dataset) / "imu0" / "data.csv")
-
-
-_DISTORTIONS = {"radial-tangential": 4, "radtan": 4, "equidistant": 4, "none": 0, "pinhole": 0}
-
-
-def read_camera_sensor(dataset: str | Path, camera: str = "cam0") -> CameraSensor:
-    path = mav0(dataset) / camera / "sensor.yaml"
+def read_camera_sensor_yaml(path: str | Path) -> CameraSensor:
+    path = Path(path)
     doc = load_sensor_yaml(path)
     model = str(doc.get("camera_model", "pinhole"))
     if model != "pinhole":
@@ -214,31 +206,28 @@ def read_camera_sensor(dataset: str | Path, camera: str = "cam0") -> CameraSenso
         raise InputError(path, "key 'resolution' must be [width, height]") from None
     if len(res) != 2 or min(res) <= 0:
         raise InputError(path, "key 'resolution' must be [width, height], positive")
-    dmodel = str(doc.get("distortion_model", "none"))
-    if dmodel not in _DISTORTIONS:
-        raise InputError(path, f"key 'distortion_model': unknown model '{dmodel}' "
+    spelled = str(doc.get("distortion_model", "none"))
+    if spelled not in _DISTORTIONS:
+        raise InputError(path, f"key 'distortion_model': unknown model '{spelled}' "
                                f"(radial-tangential, equidistant or none)")
-    if dmodel == "radtan":
-        dmodel = "radial-tangential"
-    if dmodel == "pinhole":
-        dmodel = "none"
+    dmodel, n_coeffs = _DISTORTIONS[spelled]
     coeffs = doc.get("distortion_coefficients", [])
     try:
         coeffs = tuple(float(x) for x in (coeffs or []))
     except (TypeError, ValueError):
         raise InputError(path, "key 'distortion_coefficients' must be a list of numbers") from None
-    if len(coeffs) != _DISTORTIONS[dmodel]:
-        raise InputError(path, f"key 'distortion_coefficients': {dmodel} needs {_DISTORTIONS[dmodel]} values, "
-                               f"got {len(coeffs)}")
+    if len(coeffs) != n_coeffs:
+        raise InputError(path, f"key 'distortion_coefficients': {dmodel} needs {n_coeffs} values, got {len(coeffs)}")
     return CameraSensor(resolution=res, intrinsics=intr, distortion_model=dmodel,  # type: ignore[arg-type]
                         distortion_coefficients=coeffs, T_BS=_matrix4(doc, "T_BS", path),
                         rate_hz=_number(doc, "rate_hz", path) if "rate_hz" in doc else 20.0, camera_model=model)
 
 
-def read_camera_frames(dataset: str | Path, camera: str = "cam0") -> CameraFrames:
-    path = mav0(dataset) / camera / "data.csv"
+def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
+    """A camera's data.csv (timestamp, file name in `images`)."""
+    path = Path(path)
     text = read_input_text(path)
-    t, names, lines = [], [], []
+    t, names = [], []
     for n, raw in enumerate(text.splitlines(), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
@@ -253,37 +242,96 @@ def read_camera_frames(dataset: str | Path, camera: str = "cam0") -> CameraFrame
         if t[-1] <= (t[-2] if len(t) > 1 else -1):
             raise InputError(path, f"timestamp {t[-1]} is not after the previous one ({t[-2]})", line=n)
         names.append(fields[1])
-        lines.append(n)
     if not t:
         raise InputError(path, "no data rows")
-    return CameraFrames(t_ns=np.asarray(t, dtype=np.int64), filenames=tuple(names), folder=path.parent / "data")
-
-
-GROUNDTRUTH_HEADER = ("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], "
-                      "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], b_w_RS_S_x [rad s^-1], "
-                      "b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], "
-                      "b_a_RS_S_z [m s^-2]")
+    return CameraFrames(t_ns=np.asarray(t, dtype=np.int64), filenames=tuple(names), folder=Path(images), source=path)
 
 
 def read_groundtruth_csv(path: str | Path) -> GroundTruth:
+    """A EuRoC ground-truth CSV (also the format of `vio optimize`'s states.csv)."""
     t, rest, lines = read_numeric_table(path, 17)
     q = checked_unit_quaternions(rest[:, 3:7], Path(path), lines)
     return GroundTruth(t_ns=t, p=rest[:, 0:3].copy(), q_wxyz=q, v=rest[:, 7:10].copy(),
                        bg=rest[:, 10:13].copy(), ba=rest[:, 13:16].copy())
 
 
-def groundtruth_path(dataset: str | Path) -> Path:
-    return mav0(dataset) / "state_groundtruth_estimate0" / "data.csv"
-
-
-def read_groundtruth(dataset: str | Path) -> GroundTruth:
-    return read_groundtruth_csv(groundtruth_path(dataset))
-
+# ------------------------------------------------------------------------------------------- writing
 
 def format_groundtruth_csv(gt: GroundTruth) -> str:
-    """The EuRoC ground-truth CSV text for `gt` (used by the simulator and optimizer outputs)."""
+    """The EuRoC ground-truth CSV text of `gt` (the simulator's ground truth, the optimizer's states)."""
     rows = [GROUNDTRUTH_HEADER]
     vals = np.hstack([gt.p, gt.q_wxyz, gt.v, gt.bg, gt.ba])
     for t, row in zip(gt.t_ns, vals):
         rows.append(f"{int(t)}," + ",".join(f"{x:.9g}" for x in row))
     return "\n".join(rows) + "\n"
+
+
+def format_imu_csv(imu: ImuSamples) -> str:
+    vals = np.hstack([imu.gyro, imu.acc])
+    lines = [IMU_HEADER] + [f"{int(t)}," + ",".join(f"{x:.12g}" for x in row) for t, row in zip(imu.t_ns, vals)]
+    return "\n".join(lines) + "\n"
+
+
+def format_camera_csv(t_ns: np.ndarray, names: list[str]) -> str:
+    return "\n".join([CAMERA_HEADER] + [f"{int(t)},{n}" for t, n in zip(t_ns, names)]) + "\n"
+
+
+def _matrix_yaml(T: np.ndarray) -> str:
+    rows = [", ".join(repr(float(x)) for x in row) for row in np.asarray(T)]
+    return "  cols: 4\n  rows: 4\n  data: [" + ",\n         ".join(rows) + "]\n"
+
+
+def format_imu_sensor_yaml(sensor: ImuSensor, comment: str) -> str:
+    return ("%YAML:1.0\n"
+            "sensor_type: imu\n"
+            f"comment: {comment}\n\n"
+            "# Sensor extrinsics wrt. the body-frame.\n"
+            "T_BS:\n" + _matrix_yaml(np.eye(4)) +
+            f"rate_hz: {sensor.rate_hz:g}\n\n"
+            "# inertial sensor noise model parameters (static)\n"
+            f"gyroscope_noise_density: {sensor.gyro_noise_density!r}     # [ rad / s / sqrt(Hz) ]\n"
+            f"gyroscope_random_walk: {sensor.gyro_random_walk!r}       # [ rad / s^2 / sqrt(Hz) ]\n"
+            f"accelerometer_noise_density: {sensor.acc_noise_density!r}  # [ m / s^2 / sqrt(Hz) ]\n"
+            f"accelerometer_random_walk: {sensor.acc_random_walk!r}    # [ m / s^3 / sqrt(Hz) ]\n")
+
+
+def format_camera_sensor_yaml(cam: CameraSensor, comment: str) -> str:
+    w, h = cam.resolution
+    return ("%YAML:1.0\n"
+            "sensor_type: camera\n"
+            f"comment: {comment}\n\n"
+            "# Sensor extrinsics wrt. the body-frame.\n"
+            "T_BS:\n" + _matrix_yaml(cam.T_BS) +
+            f"\nrate_hz: {cam.rate_hz:g}\n"
+            f"resolution: [{w}, {h}]\n"
+            "camera_model: pinhole\n"
+            f"intrinsics: [{', '.join(repr(float(x)) for x in cam.intrinsics)}] #fu, fv, cu, cv\n"
+            f"distortion_model: {cam.distortion_model}\n"
+            f"distortion_coefficients: [{', '.join(repr(float(x)) for x in cam.distortion_coefficients)}]\n")
+
+
+def _copy_file(src: Path, dst: Path) -> None:
+    with atomic_output(dst) as tmp:
+        shutil.copyfile(src, tmp)
+
+
+def write_asl_folder(root: str | Path, camera_sensor: CameraSensor, frame_t_ns: np.ndarray, frame_names: list[str],
+                     *, imu: ImuSamples | None = None, imu_sensor: ImuSensor | None = None,
+                     groundtruth: GroundTruth | None = None, copy_recording: EurocDataset | None = None,
+                     imu_comment: str = "", camera_comment: str = "", camera: str = "cam0") -> AslLayout:
+    """Write root/mav0: the camera's data.csv and sensor.yaml (its images are the caller's, in
+    layout.camera_images), and either imu0 and the ground truth given, or those of `copy_recording`
+    copied byte for byte."""
+    layout = AslLayout(Path(root) / "mav0")
+    if copy_recording is not None:
+        for part, dst in (("imu", layout.imu_csv), ("imu_sensor", layout.imu_sensor),
+                          ("groundtruth", layout.groundtruth_csv)):
+            _copy_file(copy_recording.file(part), dst)
+    else:
+        atomic_write_text(layout.imu_csv, format_imu_csv(imu))
+        atomic_write_text(layout.imu_sensor, format_imu_sensor_yaml(imu_sensor, imu_comment))
+        if groundtruth is not None:
+            atomic_write_text(layout.groundtruth_csv, format_groundtruth_csv(groundtruth))
+    atomic_write_text(layout.camera_sensor(camera), format_camera_sensor_yaml(camera_sensor, camera_comment))
+    atomic_write_text(layout.camera_csv(camera), format_camera_csv(frame_t_ns, frame_names))
+    return layout

@@ -2,34 +2,22 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vio_cli.data import Trajectory
 from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz, wxyz_to_xyzw, xyzw_to_wxyz
 from vio_cli.io.atomic import atomic_write_text
 from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
 
 
-@dataclass(frozen=True)
-class TumTrajectory:
-    """Poses T_WB at times t_s (seconds): positions p (N,3), rotations R (N,3,3)."""
-
-    t_s: np.ndarray
-    p: np.ndarray
-    R: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.t_s)
-
-
-def read_tum(path: str | Path) -> TumTrajectory:
+def read_tum(path: str | Path) -> Trajectory:
     path = Path(path)
     t, rest, lines = read_numeric_table(path, 8, delimiter=None, int_first=False)
     q_xyzw = checked_unit_quaternions(rest[:, 3:7], path, lines)
-    return TumTrajectory(t_s=t.astype(float), p=rest[:, 0:3].copy(),
-                         R=quat_wxyz_to_rotation(xyzw_to_wxyz(q_xyzw)))
+    return Trajectory(t_s=t.astype(float), p=rest[:, 0:3].copy(),
+                      R=quat_wxyz_to_rotation(xyzw_to_wxyz(q_xyzw)))
 
 
 def format_tum(t_s: np.ndarray, p: np.ndarray, R: np.ndarray) -> str:

@@ -5,12 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from vio_cli.backend.config import InitSource
+from vio_cli.evaluation.config import AlignmentMethod
+
 
 @dataclass(frozen=True)
 class PipelineConfig:
     # per-stage config files (Kimera-style: one parameter file per module); paths are
     # relative to this file; null = the stage's built-in defaults
-    track: str | None = "euroc.yaml"
+    track: str | None = "frontend.yaml"
     preintegrate: str | None = "imu.yaml"
     optimize: str | None = "optimize.yaml"
     evaluate: str | None = "evaluate.yaml"
@@ -18,6 +21,6 @@ class PipelineConfig:
     # corrects to first order, eq. 44), or the ground truth's (studies only)
     preintegration_bias: Literal["zero", "groundtruth"] = "zero"
     # first state of the back end: groundtruth where the dataset has it, else static
-    init: Literal["auto", "groundtruth", "static"] = "auto"
+    init: Literal["auto", InitSource] = "auto"
     # alignment for `vio evaluate`
-    align: Literal["posyaw", "se3", "sim3", "none"] = "posyaw"
+    align: AlignmentMethod = "posyaw"

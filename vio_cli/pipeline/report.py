@@ -8,12 +8,13 @@ metrics.json below it is one sequence (a row), named by the folder that holds it
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from vio_cli.io.atomic import atomic_write_texts
 from vio_cli.io.errors import InputError
-from vio_cli.io.textfile import read_input_text
+from vio_cli.io.metrics import METRICS_FILE, read_metrics_json
+from vio_cli.pipeline.graph import EVALUATION_DIR
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,7 @@ class ReportEntry:
 
 def _sequence_name(results_dir: Path, metrics_path: Path) -> str:
     folder = metrics_path.parent
-    if folder.name == "evaluation":
+    if folder.name == EVALUATION_DIR:
         folder = folder.parent
     rel = folder.relative_to(results_dir) if folder != results_dir else Path(results_dir.name)
     return str(rel)
@@ -49,16 +50,11 @@ def gather_metrics(results_dirs: list[Path]) -> list[ReportEntry]:
         rd = Path(rd)
         if not rd.is_dir():
             raise InputError(rd, "results folder not found")
-        found = sorted(rd.rglob("metrics.json"))
+        found = sorted(rd.rglob(METRICS_FILE))
         if not found:
             raise InputError(rd, "no metrics.json below this folder (run vio evaluate or vio run first)")
         for path in found:
-            try:
-                doc = json.loads(read_input_text(path))
-            except json.JSONDecodeError as exc:
-                raise InputError(path, f"invalid JSON: {exc.msg}", line=exc.lineno) from None
-            if not isinstance(doc, dict):
-                raise InputError(path, "expected a JSON object (a metrics.json written by vio evaluate)")
+            doc = read_metrics_json(path)
             ests = _estimates_of(doc, path)
             for label, m in ests.items():
                 method = rd.name if len(ests) == 1 else (f"{rd.name}/{label}" if len(results_dirs) > 1 else label)
@@ -154,3 +150,13 @@ def accuracy_rows(metrics: dict) -> list[tuple[str, str]]:
         if upd is not None:
             out.append((prefix + "update time, median [ms]", f"{upd:.2f}"))
     return out
+
+
+def write_report(results_dirs: list[Path], lengths_m: list[float], prefix: Path) -> tuple[list[str], list[list[str]],
+                                                                                          list[Path]]:
+    """Gather the metrics below results_dirs and write PREFIX.md and PREFIX.csv; returns the table
+    (header, rows) and the files written."""
+    header, rows = build_report(gather_metrics(results_dirs), lengths_m)
+    written = [prefix.with_suffix(".md"), prefix.with_suffix(".csv")]
+    atomic_write_texts({written[0]: to_markdown(header, rows), written[1]: to_csv(header, rows)})
+    return header, rows, written

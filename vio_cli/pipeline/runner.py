@@ -1,12 +1,11 @@
-"""Chain track -> preintegrate -> optimize -> evaluate like `make` would.
+"""`vio run`: track -> preintegrate -> optimize -> evaluate, like `make` would.
 
-A stage runs when one of its outputs is missing, older than one of its inputs
-(dataset files, the previous stage's outputs, its config file), or was made with other
-arguments (recorded in OUT/.vio-run/<stage>.args); otherwise it is skipped and said so.
-Each stage is the very subcommand a user would type (so `vio run` writes exactly the
-files the single commands write); every file is written atomically by that command, so
-an interrupted run leaves complete files or none, and the next run resumes from the
-first stage whose outputs are not complete and fresh.
+A stage runs when one of its outputs is missing, older than one of its inputs (dataset files, the
+previous stage's outputs, its config file), or was made with other parameters (recorded in
+OUT/.vio-run/<stage>.args); otherwise it is skipped and said so. Each stage is the library call its
+subcommand makes (so `vio run` writes exactly the files the single commands write); every file is
+written atomically, so an interrupted run leaves complete files or none, and the next run resumes from
+the first stage whose outputs are not complete and fresh.
 """
 
 from __future__ import annotations
@@ -17,23 +16,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from vio_cli.config import load_config
 from vio_cli.io.atomic import atomic_write_text
+from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import groundtruth_path, mav0
+from vio_cli.io.metrics import read_metrics_json
 from vio_cli.pipeline.config import PipelineConfig
+from vio_cli.pipeline.graph import (EVALUATE, EVALUATION_DIR, OPTIMIZE, PREINTEGRATE, STAGE_NAMES, TRACK, TRACKS_FILE,
+                                    StageSpec, dataset_parts)
+from vio_cli.pipeline.hooks import SILENT, Hooks
 
-STAGES = ("track", "preintegrate", "optimize", "evaluate")
-
-OPTIMIZE_OUTPUTS = ("trajectory.tum", "states.csv", "covariance.csv", "trajectory_newest.tum", "timing.csv",
-                    "run.yaml")  # = vio_cli.backend.outputs.OUTPUT_FILES (without importing gtsam here)
+STAMP_DIR = ".vio-run"
 
 
 @dataclass(frozen=True)
-class Stage:
-    name: str
-    args: tuple[str, ...]  # argv of `vio <name> ...`
+class PlannedStage:
+    spec: StageSpec
     inputs: tuple[Path, ...]
     outputs: tuple[Path, ...]
+    params: dict  # what the stage runs with (a change re-runs it)
+    run: Callable[[Hooks], object]  # runs the stage; returns its summary (with describe())
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
 
 
 @dataclass
@@ -42,6 +48,7 @@ class StageOutcome:
     status: str  # "ran", "skipped", "not applicable"
     reason: str
     seconds: float = 0.0
+    summary: str = ""
 
 
 @dataclass
@@ -51,72 +58,103 @@ class RunResult:
     metrics: dict | None = None
 
 
-def _config_arg(cfg_dir: Path | None, name: str | None) -> tuple[tuple[str, ...], tuple[Path, ...]]:
+def _config_file(cfg_dir: Path | None, name: str | None) -> Path | None:
     if cfg_dir is None or name is None:
-        return (), ()
+        return None
     path = (cfg_dir / name).resolve()
     if not path.is_file():
         raise InputError(cfg_dir / name, "config file named by the pipeline config not found")
-    return ("--config", str(path)), (path,)
+    return path
 
 
 def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path | None,
-                use_dataset_tracks: bool = False) -> list[Stage]:
-    """The four stages with their argv, inputs and outputs (evaluate only with ground truth)."""
-    root = mav0(dataset)
-    gt = groundtruth_path(dataset)
-    has_gt = gt.is_file()
-    imu_csv, imu_yaml = root / "imu0" / "data.csv", root / "imu0" / "sensor.yaml"
-    cam_csv, cam_yaml = root / "cam0" / "data.csv", root / "cam0" / "sensor.yaml"
-    stages: list[Stage] = []
+                use_dataset_tracks: bool = False) -> list[PlannedStage]:
+    """The stages to chain, with their inputs, outputs and parameters (evaluate only with ground truth).
+    Each stage's config file is read and validated here, before anything runs."""
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.evaluation.config import EvaluateConfig
+    from vio_cli.frontend.config import FrontendConfig
+    from vio_cli.imu.config import ImuConfig
+
+    dataset, out_dir = Path(dataset), Path(out_dir)
+    ds = open_dataset(dataset)
+    has_gt = ds.has_groundtruth()
+    stages: list[PlannedStage] = []
+
+    def plan(spec, config_path, params, run, tracks, **options):
+        reads = tuple(tracks if name == TRACKS_FILE else out_dir / name for name in spec.reads)
+        inputs = tuple(ds.file(part) for part in dataset_parts(spec, **options)) + reads + \
+            ((config_path,) if config_path is not None else ())
+        params = {"dataset": str(dataset), "config": None if config_path is None else str(config_path), **params}
+        stages.append(PlannedStage(spec, inputs, tuple(out_dir / name for name in spec.writes), params, run))
 
     if use_dataset_tracks:
-        tracks = Path(dataset) / "tracks.csv"
+        tracks = dataset / TRACKS_FILE
         if not tracks.is_file():
             raise InputError(tracks, "--tracks given but the dataset holds no tracks.csv")
     else:
-        tracks = out_dir / "tracks.csv"
-        cargs, cin = _config_arg(cfg_dir, cfg.track)
-        stages.append(Stage("track", (str(dataset), "-o", str(tracks)) + cargs,
-                            (cam_csv, cam_yaml, imu_csv) + cin, (tracks, out_dir / "frontend_stats.csv")))
+        tracks = out_dir / TRACKS_FILE
+        path = _config_file(cfg_dir, cfg.track)
+        frontend_cfg = load_config(FrontendConfig, path)
 
-    pre = out_dir / "preintegrated.npz"
-    cargs, cin = _config_arg(cfg_dir, cfg.preintegrate)
-    if cfg.preintegration_bias == "groundtruth":
-        if not has_gt:
-            raise InputError(gt, "pipeline config asks for preintegration_bias: groundtruth, but there is none")
-        bias_args, bias_in = ("--bias-from-groundtruth",), (gt,)
-    else:
-        bias_args, bias_in = ("--bias-gyro", "0,0,0", "--bias-acc", "0,0,0"), ()
-    stages.append(Stage("preintegrate", (str(dataset), "--keyframes", str(tracks)) + bias_args + ("-o", str(pre)) + cargs,
-                        (tracks, imu_csv, imu_yaml) + bias_in + cin, (pre,)))
+        def run_track(hooks):
+            from vio_cli.pipeline.track import run_track
+            return run_track(dataset, tracks, frontend_cfg, hooks=hooks)
+
+        plan(TRACK, path, {}, run_track, tracks)
+
+    path = _config_file(cfg_dir, cfg.preintegrate)
+    imu_cfg = load_config(ImuConfig, path)
+    bias_from_gt = cfg.preintegration_bias == "groundtruth"
+    if bias_from_gt and not has_gt:
+        raise InputError(ds.file("groundtruth"), "pipeline config asks for preintegration_bias: groundtruth, "
+                                                 "but there is none")
+    pre = out_dir / PREINTEGRATE.target
+
+    def run_preintegrate(hooks):
+        from vio_cli.pipeline.preintegrate import KeyframeSchedule, run_preintegrate
+        return run_preintegrate(dataset, pre, imu_cfg, KeyframeSchedule(file=tracks),
+                                bias_from_groundtruth=bias_from_gt, hooks=hooks)
+
+    plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, run_preintegrate, tracks,
+         preintegration_bias=cfg.preintegration_bias)
 
     init = cfg.init if cfg.init != "auto" else ("groundtruth" if has_gt else "static")
-    cargs, cin = _config_arg(cfg_dir, cfg.optimize)
-    stages.append(Stage("optimize", (str(dataset), "--preintegrated", str(pre), "--tracks", str(tracks), "-o",
-                                     str(out_dir), "--init", init) + cargs,
-                        (pre, tracks, cam_yaml, imu_yaml) + ((gt,) if init == "groundtruth" else ()) + cin,
-                        tuple(out_dir / f for f in OPTIMIZE_OUTPUTS)))
+    path = _config_file(cfg_dir, cfg.optimize)
+    opt_cfg = load_config(OptimizeConfig, path, [f"init={init}"])
+
+    def run_optimize(hooks):
+        from vio_cli.pipeline.optimize import run_optimize
+        return run_optimize(dataset, pre, tracks, out_dir, opt_cfg, hooks=hooks)
+
+    plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, run_optimize, tracks,
+         init=init, imu_factor=opt_cfg.imu_factor)
 
     if has_gt:
-        cargs, cin = _config_arg(cfg_dir, cfg.evaluate)
-        ev = out_dir / "evaluation"
-        stages.append(Stage("evaluate", (str(out_dir), str(dataset), "-o", str(ev), "--align", cfg.align) + cargs,
-                            tuple(out_dir / f for f in OPTIMIZE_OUTPUTS) + (gt,) + cin, (ev / "metrics.json",)))
+        path = _config_file(cfg_dir, cfg.evaluate)
+        eval_cfg = load_config(EvaluateConfig, path, [f"align={cfg.align}"])
+        evaluation = out_dir / EVALUATION_DIR
+
+        def run_evaluate(hooks):
+            from vio_cli.pipeline.evaluate import run_evaluate
+            return run_evaluate([out_dir], dataset, evaluation, eval_cfg)
+
+        plan(EVALUATE, path, {"estimate": str(out_dir), "out": str(evaluation), "align": cfg.align}, run_evaluate,
+             tracks)
     return stages
 
 
-def _args_stamp(out_dir: Path, stage: Stage) -> Path:
-    return out_dir / ".vio-run" / f"{stage.name}.args"
+def _stamp(out_dir: Path, stage: PlannedStage) -> Path:
+    return out_dir / STAMP_DIR / f"{stage.name}.args"
 
 
-def why_stale(out_dir: Path, stage: Stage) -> str | None:
+def why_stale(out_dir: Path, stage: PlannedStage) -> str | None:
     """None when the stage's outputs are complete and newer than its inputs, else the reason."""
     missing = [p for p in stage.outputs if not p.is_file()]
     if missing:
         return f"{missing[0].name} missing"
-    stamp = _args_stamp(out_dir, stage)
-    if not stamp.is_file() or stamp.read_text() != json.dumps(stage.args):
+    stamp = _stamp(out_dir, stage)
+    if not stamp.is_file() or stamp.read_text() != json.dumps(stage.params):
         return "arguments changed"
     oldest_out = min(p.stat().st_mtime_ns for p in stage.outputs)
     for p in stage.inputs:
@@ -125,22 +163,27 @@ def why_stale(out_dir: Path, stage: Stage) -> str | None:
     return None
 
 
+def run_stage(stage: PlannedStage, hooks: Hooks) -> object:
+    return stage.run(hooks)
+
+
 def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path | None,
-                 execute: Callable[[str, tuple[str, ...]], None], from_stage: str | None = None,
-                 use_dataset_tracks: bool = False,
+                 execute: Callable[[PlannedStage, Hooks], object] = run_stage, from_stage: str | None = None,
+                 use_dataset_tracks: bool = False, hooks: Hooks = SILENT,
                  announce: Callable[[str], None] = lambda s: None) -> RunResult:
-    """Run the stale stages in order; `execute(name, args)` runs one `vio <name> args...`."""
+    """Run the stale stages in order; `execute(stage, hooks)` runs one (the library call by default)
+    and returns its summary."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if from_stage is not None and from_stage not in STAGE_NAMES:
+        raise InputError(None, f"--from-stage must be one of {', '.join(STAGE_NAMES)}")
     stages = plan_stages(Path(dataset), out_dir, cfg, cfg_dir, use_dataset_tracks)
-    if from_stage is not None and from_stage not in STAGES:
-        raise InputError(None, f"--from-stage must be one of {', '.join(STAGES)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
     forced = False
     result = RunResult(out_dir)
     names = [s.name for s in stages]
-    for name in STAGES:
+    for name in STAGE_NAMES:
         if name not in names:
-            why = "dataset has tracks.csv (--tracks)" if name == "track" else "no ground truth in the dataset"
+            why = "dataset has tracks.csv (--tracks)" if name == TRACK.name else "no ground truth in the dataset"
             result.outcomes.append(StageOutcome(name, "not applicable", why))
     for stage in stages:
         forced = forced or stage.name == from_stage
@@ -151,11 +194,14 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
             continue
         announce(f"[bold]{stage.name}[/bold]: running ({reason})")
         t0 = time.perf_counter()
-        execute(stage.name, stage.args)
-        atomic_write_text(_args_stamp(out_dir, stage), json.dumps(stage.args))
-        result.outcomes.append(StageOutcome(stage.name, "ran", reason, time.perf_counter() - t0))
-    result.outcomes.sort(key=lambda o: STAGES.index(o.name))
-    metrics = out_dir / "evaluation" / "metrics.json"
+        summary = execute(stage, hooks)
+        atomic_write_text(_stamp(out_dir, stage), json.dumps(stage.params))
+        described = summary.describe() if hasattr(summary, "describe") else ""
+        if described:
+            announce(f"{stage.name}: {described}")
+        result.outcomes.append(StageOutcome(stage.name, "ran", reason, time.perf_counter() - t0, described))
+    result.outcomes.sort(key=lambda o: STAGE_NAMES.index(o.name))
+    metrics = out_dir / EVALUATE.target
     if metrics.is_file():
-        result.metrics = json.loads(metrics.read_text())
+        result.metrics = read_metrics_json(metrics)
     return result

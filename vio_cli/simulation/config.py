@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-import numpy as np
+from vio_cli.geometry.rigid import rigid_transform_problem
 
 PRESETS = ("circle", "figure_eight", "hover", "fast_rotation")
 
@@ -46,13 +46,10 @@ def _non_negative(obj, *names: str) -> None:
             raise ValueError(name, f"must be >= 0, got {value}")
 
 
-def check_rigid(T: tuple[float, ...], key: str) -> np.ndarray:
-    M = np.asarray(T, dtype=float).reshape(4, 4)
-    R = M[:3, :3]
-    if (np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0
-            or np.abs(M[3] - [0, 0, 0, 1]).max() > 1e-12):
-        raise ValueError(key, "must be a rigid transform (16 numbers, row-major, rotation orthonormal)")
-    return M
+def check_rigid(T: tuple[float, ...], key: str) -> None:
+    problem = rigid_transform_problem(T)
+    if problem is not None:
+        raise ValueError(key, problem)
 
 
 @dataclass(frozen=True)
@@ -279,7 +276,9 @@ class SimulationConfig:
     start_time_ns: int = 1_600_000_000_000_000_000
 
     def validate(self) -> None:
-        """Cross-section checks (each section validates itself first)."""
+        """Cross-section checks (each section validates itself first). What needs the scenario's
+        geometry (enough landmarks in view, the trajectory inside the room) is checked by
+        simulate_dataset."""
         for name in ("trajectory", "imu", "camera", "room", "render", "from_recording"):
             try:
                 getattr(self, name).validate()
@@ -292,7 +291,3 @@ class SimulationConfig:
         r = self.room
         if not r.floor_z < c[2] < r.ceiling_z:
             raise ValueError("trajectory.center", f"z = {c[2]} is outside the room ({r.floor_z}..{r.ceiling_z})")
-        # the visibility check (enough landmarks in every keyframe) needs the geometry
-        from vio_cli.simulation.scenario import check_visibility
-
-        check_visibility(self)

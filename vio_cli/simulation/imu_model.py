@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vio_cli.geometry.rigid import gravity_vector
 from vio_cli.simulation.config import ImuSimConfig
 from vio_cli.simulation.trajectory import Kinematics
 
@@ -24,10 +25,6 @@ class ImuStreams:
     acc_white: np.random.Generator
     gyro_walk: np.random.Generator
     acc_walk: np.random.Generator
-
-
-def gravity_vector(gravity: float) -> np.ndarray:
-    return np.array([0.0, 0.0, -gravity])
 
 
 def true_imu(kin: Kinematics, gravity: float) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ import numpy as np
 
 from vio_cli.io.atomic import atomic_output
 from vio_cli.simulation.config import RenderConfig
-from vio_cli.simulation.scene import CameraModel, Room
+from vio_cli.simulation.scene import MountedCamera, Room
 
 MAX_ATLAS_ROWS = 32000  # cv2.remap addresses the source with 16-bit coordinates
 
@@ -34,7 +34,7 @@ class Scene:
     """What rendering needs: the room, the camera and the texture parameters."""
 
     room: Room
-    camera: CameraModel
+    camera: MountedCamera
     texture_seed: int
     render: RenderConfig
 
@@ -61,16 +61,16 @@ def project_points(scene, T_WC: np.ndarray, points_W: np.ndarray, distorted: boo
     s = Scene.of(scene)
     R_WC, p_WC = _split_pose(T_WC)
     X_C = s.camera.world_to_camera(R_WC, p_WC, np.atleast_2d(np.asarray(points_W, dtype=float)))
-    return s.camera.project(X_C, distorted=distorted)
+    return s.camera.model.project(X_C, distorted=distorted)
 
 
 def backproject_to_walls(scene, T_WC: np.ndarray, pixels: np.ndarray, distorted: bool = True) -> np.ndarray:
     """The world points (N,3) on the room's surfaces (walls, floor, ceiling) seen at `pixels` (N,2)."""
     s = Scene.of(scene)
     R_WC, p_WC = _split_pose(T_WC)
-    xy = s.camera.pixels_to_normalized(np.atleast_2d(np.asarray(pixels, dtype=float)))
+    xy = s.camera.model.pixels_to_normalized(np.atleast_2d(np.asarray(pixels, dtype=float)))
     if distorted:
-        xy = s.camera.undistort(xy)
+        xy = s.camera.model.undistort_normalized(xy)
     rays = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1) @ R_WC.T
     points, _, _ = s.room.intersect(p_WC, rays)
     return points
@@ -153,10 +153,10 @@ class Renderer:
 
     def __init__(self, scene):
         self.scene = Scene.of(scene)
-        cam = self.scene.camera
+        cam = self.scene.camera.model
         self.atlas = build_atlas(self.scene)
         u, v = np.meshgrid(np.arange(cam.width, dtype=float), np.arange(cam.height, dtype=float))
-        xy = cam.undistort(cam.pixels_to_normalized(np.stack([u.ravel(), v.ravel()], axis=-1)))
+        xy = cam.undistort_normalized(cam.pixels_to_normalized(np.stack([u.ravel(), v.ravel()], axis=-1)))
         self.rays_C = np.concatenate([xy, np.ones((len(xy), 1))], axis=-1)
         self.rays_C32 = self.rays_C.astype(np.float32)
         self._max_col = (self.atlas.cols - 1).astype(np.float32)
@@ -197,7 +197,7 @@ class Renderer:
         inv = np.float32(1.0 / texel)
         col = np.clip(coord_a * inv - np.float32(0.5), 0.0, self._max_col[face])
         row = np.clip(coord_b * inv - np.float32(0.5), 0.0, self._max_row[face]) + self._row_offset[face]
-        shape = (self.scene.camera.height, self.scene.camera.width)
+        shape = (self.scene.camera.model.height, self.scene.camera.model.width)
         return col.reshape(shape), row.reshape(shape)
 
     def render(self, T_WC: np.ndarray) -> np.ndarray:

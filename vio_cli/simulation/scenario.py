@@ -7,8 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.scene import CameraModel, Room, make_landmarks
-from vio_cli.simulation.trajectory import build_trajectory
+from vio_cli.simulation.scene import MountedCamera, Room, make_landmarks
 
 
 @dataclass(frozen=True)
@@ -49,6 +48,12 @@ def camera_clock(config: SimulationConfig, first_ns: int, last_ns: int, imu_dt_n
     return dict(frame_t_ns=frame_t, keyframe_index=keyframe_index, start_ns=first_ns)
 
 
+def require_inside_room(room: Room, p_WB: np.ndarray, margin: float) -> None:
+    """ValueError(key, problem) unless the body stays `margin` inside the room."""
+    if not np.all(room.contains(p_WB, margin=margin)):
+        raise ValueError("room.half_size", "is too small: the trajectory leaves the room")
+
+
 def room_and_landmarks(config: SimulationConfig) -> tuple[Room, np.ndarray]:
     """The default scenario's room (centred on the trajectory) and its landmarks (from room.landmark_seed:
     the same map for every --seed, as in the paper's Monte Carlo runs)."""
@@ -59,7 +64,7 @@ def room_and_landmarks(config: SimulationConfig) -> tuple[Room, np.ndarray]:
     return room, landmarks
 
 
-def visible_landmarks(camera: CameraModel, R_WB: np.ndarray, p_WB: np.ndarray, landmarks: np.ndarray,
+def visible_landmarks(camera: MountedCamera, R_WB: np.ndarray, p_WB: np.ndarray, landmarks: np.ndarray,
                       min_depth: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
     """(K,L) visibility mask and (K,L,2) undistorted pixels of every landmark in every keyframe.
 
@@ -68,12 +73,13 @@ def visible_landmarks(camera: CameraModel, R_WB: np.ndarray, p_WB: np.ndarray, l
     """
     R_WC, p_WC = camera.camera_pose(R_WB, p_WB)
     X_C = camera.world_to_camera(R_WC, p_WC, landmarks)
-    uv, depth = camera.project(X_C)
+    model = camera.model
+    uv, depth = model.project(X_C)
     front = depth > min_depth
-    ok = front & camera.inside(np.where(front[..., None], uv, -1e9), margin)
-    if camera.has_distortion:
-        uv_d, _ = camera.project(X_C, distorted=True)
-        ok &= camera.inside(np.where(front[..., None], uv_d, -1e9), margin)
+    ok = front & model.inside(np.where(front[..., None], uv, -1e9), margin)
+    if model.has_distortion:
+        uv_d, _ = model.project(X_C, distorted=True)
+        ok &= model.inside(np.where(front[..., None], uv_d, -1e9), margin)
     return ok, uv
 
 
@@ -126,28 +132,10 @@ def _farthest_first(candidates_uv: np.ndarray, taken_uv: np.ndarray, n: int) -> 
 
 
 def require_enough_visible(visible: np.ndarray, max_per_frame: int, keyframe_t_s: np.ndarray) -> None:
+    """ValueError(key, problem) unless every keyframe sees at least max_per_frame landmarks."""
     counts = visible.sum(axis=1)
     if len(counts) and counts.min() < max_per_frame:
         k = int(np.argmin(counts))
         raise ValueError("camera.max_observations_per_frame",
                          f"= {max_per_frame} is more than the {int(counts[k])} landmarks visible at keyframe {k} "
                          f"(t = {keyframe_t_s[k]:.2f} s); lower it or raise room.wall_landmark_density")
-
-
-def check_visibility(config: SimulationConfig) -> None:
-    """Every keyframe of the scenario must see at least max_observations_per_frame landmarks."""
-    traj = build_trajectory(config.trajectory)
-    start = config.start_time_ns
-    timeline = make_timeline(config, start, start + int(round(traj.duration_s * 1e9)))
-    if len(timeline.keyframe_index) < 2:
-        raise ValueError("trajectory.max_duration_s", f"leaves fewer than 2 keyframes "
-                                                      f"(duration {traj.duration_s:.3f} s)")
-    t_kf = timeline.seconds(timeline.keyframe_t_ns)
-    R_WB, p_WB = traj.pose(t_kf)
-    room, landmarks = room_and_landmarks(config)
-    if not np.all(room.contains(p_WB, margin=config.camera.min_depth)):
-        raise ValueError("room.half_size", "is too small: the trajectory leaves the room")
-    camera = CameraModel.from_config(config.camera)
-    visible, _ = visible_landmarks(camera, R_WB, p_WB, landmarks, config.camera.min_depth,
-                                   config.camera.border_margin_px)
-    require_enough_visible(visible, config.camera.max_observations_per_frame, t_kf)

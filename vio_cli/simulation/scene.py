@@ -1,9 +1,6 @@
 """The simulated world and camera: a box-shaped room with landmarks on its walls (paper Fig. 5),
-and a pinhole camera with radial-tangential distortion mounted at T_BC on the body.
-
-Pixel convention (OpenCV's): the centre of pixel (column u, row v) is at (u, v); a pixel
-coordinate is u = fu x + cu for the normalised image point x = X / Z.
-"""
+and a camera (vio_cli.geometry.camera: pinhole, radial-tangential distortion) mounted at T_BC on
+the body."""
 
 from __future__ import annotations
 
@@ -11,41 +8,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vio_cli.data import CameraSensor
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.simulation.config import CameraSimConfig, RoomConfig
 
 
+def camera_sensor_from_config(cam: CameraSimConfig, T_BC: tuple[float, ...] | None = None) -> CameraSensor:
+    """The calibration of the simulated camera (written to cam0/sensor.yaml): the config's
+    intrinsics and radial-tangential distortion, mounted at T_BC (the config's unless given)."""
+    M = np.asarray(cam.T_BC if T_BC is None else T_BC, dtype=float).reshape(4, 4)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = M[:3, :3], M[:3, 3]
+    return CameraSensor(resolution=(int(cam.resolution[0]), int(cam.resolution[1])), intrinsics=cam.intrinsics,
+                        distortion_model="radial-tangential", distortion_coefficients=tuple(float(x) for x in cam.distortion),
+                        T_BS=T, rate_hz=float(cam.rate_hz))
+
+
 @dataclass(frozen=True)
-class CameraModel:
-    width: int
-    height: int
-    fu: float
-    fv: float
-    cu: float
-    cv: float
-    distortion: np.ndarray  # (4,) k1, k2, p1, p2
-    R_BC: np.ndarray  # camera orientation in the body frame
-    t_BC: np.ndarray  # camera position in the body frame
+class MountedCamera:
+    """A camera model mounted at T_BC (its pose in the body frame)."""
+
+    model: CameraModel
+    R_BC: np.ndarray
+    t_BC: np.ndarray
 
     @classmethod
-    def from_config(cls, cam: CameraSimConfig, T_BC: tuple[float, ...] | None = None) -> "CameraModel":
-        T = np.asarray(cam.T_BC if T_BC is None else T_BC, dtype=float).reshape(4, 4)
-        fu, fv, cu, cv = cam.intrinsics
-        return cls(width=int(cam.resolution[0]), height=int(cam.resolution[1]), fu=fu, fv=fv, cu=cu, cv=cv,
-                   distortion=np.asarray(cam.distortion, dtype=float), R_BC=T[:3, :3].copy(), t_BC=T[:3, 3].copy())
+    def from_sensor(cls, sensor: CameraSensor) -> "MountedCamera":
+        T = np.asarray(sensor.T_BS, dtype=float)
+        return cls(model=CameraModel.from_sensor(sensor), R_BC=T[:3, :3].copy(), t_BC=T[:3, 3].copy())
 
     @property
     def T_BC(self) -> np.ndarray:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.R_BC, self.t_BC
         return T
-
-    @property
-    def K(self) -> np.ndarray:
-        return np.array([[self.fu, 0.0, self.cu], [0.0, self.fv, self.cv], [0.0, 0.0, 1.0]])
-
-    @property
-    def has_distortion(self) -> bool:
-        return bool(np.any(self.distortion != 0.0))
 
     def camera_pose(self, R_WB: np.ndarray, p_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R_WC, p_WC) of the camera for body poses (R_WB, p_WB): T_WC = T_WB T_BC."""
@@ -57,62 +53,6 @@ class CameraModel:
         (K,3,3),(K,3) with X_W (L,3) -> (K,L,3)."""
         d = X_W[..., None, :, :] - p_WC[..., None, :] if R_WC.ndim == 3 else X_W - p_WC
         return np.einsum("...ji,...lj->...li", R_WC, d) if R_WC.ndim == 3 else d @ R_WC
-
-    def distort(self, xy: np.ndarray) -> np.ndarray:
-        """Radial-tangential distortion of normalised image points (EuRoC/OpenCV k1, k2, p1, p2)."""
-        k1, k2, p1, p2 = self.distortion
-        x, y = xy[..., 0], xy[..., 1]
-        r2 = x * x + y * y
-        radial = 1.0 + k1 * r2 + k2 * r2 * r2
-        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-        return np.stack([xd, yd], axis=-1)
-
-    def undistort(self, xy_d: np.ndarray, iterations: int = 30) -> np.ndarray:
-        """Inverse of `distort` by Newton's method with the analytic 2x2 Jacobian (converges to ~1e-14
-        inside the image for EuRoC-like coefficients)."""
-        if not self.has_distortion:
-            return np.array(xy_d, dtype=float)
-        k1, k2, p1, p2 = self.distortion
-        xy = np.array(xy_d, dtype=float)
-        for _ in range(iterations):
-            x, y = xy[..., 0], xy[..., 1]
-            r2 = x * x + y * y
-            radial = 1.0 + k1 * r2 + k2 * r2 * r2
-            dradial = 2.0 * k1 + 4.0 * k2 * r2  # d radial / d(r2) * 2
-            res = self.distort(xy) - xy_d
-            j11 = radial + x * dradial * x + 2.0 * p1 * y + 6.0 * p2 * x
-            j12 = x * dradial * y + 2.0 * p1 * x + 2.0 * p2 * y
-            j21 = y * dradial * x + 2.0 * p1 * x + 2.0 * p2 * y
-            j22 = radial + y * dradial * y + 6.0 * p1 * y + 2.0 * p2 * x
-            det = j11 * j22 - j12 * j21
-            step_x = (j22 * res[..., 0] - j12 * res[..., 1]) / det
-            step_y = (-j21 * res[..., 0] + j11 * res[..., 1]) / det
-            xy[..., 0] -= step_x
-            xy[..., 1] -= step_y
-            if max(np.abs(step_x).max(initial=0.0), np.abs(step_y).max(initial=0.0)) < 1e-15:
-                break
-        return xy
-
-    def normalized_to_pixels(self, xy: np.ndarray) -> np.ndarray:
-        return np.stack([self.fu * xy[..., 0] + self.cu, self.fv * xy[..., 1] + self.cv], axis=-1)
-
-    def pixels_to_normalized(self, uv: np.ndarray) -> np.ndarray:
-        return np.stack([(uv[..., 0] - self.cu) / self.fu, (uv[..., 1] - self.cv) / self.fv], axis=-1)
-
-    def project(self, X_C: np.ndarray, distorted: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Pixels (..., 2) and depths (...) of camera-frame points; undistorted (pinhole) unless
-        `distorted`, which applies the radial-tangential model of the rendered images."""
-        depth = X_C[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xy = X_C[..., :2] / depth[..., None]
-        if distorted and self.has_distortion:
-            xy = self.distort(xy)
-        return self.normalized_to_pixels(xy), depth
-
-    def inside(self, uv: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        u, v = uv[..., 0], uv[..., 1]
-        return (u >= margin) & (u <= self.width - 1 - margin) & (v >= margin) & (v <= self.height - 1 - margin)
 
 
 @dataclass(frozen=True)

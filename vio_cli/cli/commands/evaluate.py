@@ -6,12 +6,9 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.cli.common import choices, config_option, console, set_option
 from vio_cli.config import load_config
-from vio_cli.evaluation import EvaluateConfig, evaluate_files
-from vio_cli.evaluation.config import ALIGNMENTS
-from vio_cli.evaluation.table import summary_tables
-from vio_cli.evaluation.writers import render_outputs, write_outputs
+from vio_cli.evaluation.config import EvaluateConfig
 
 
 def _segments(value: str | None) -> list[str]:
@@ -31,7 +28,7 @@ def _segments(value: str | None) -> list[str]:
 @click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="ESTIMATE... GROUNDTRUTH")
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("evaluation"),
               show_default=True, help="Folder for metrics.json and the PNGs.")
-@click.option("--align", type=click.Choice(ALIGNMENTS), default=None,
+@click.option("--align", type=click.Choice(choices(EvaluateConfig, "align")), default=None,
               help="Alignment before ATE/RPE (default from the config: posyaw).")
 @click.option("--segments", default=None, metavar="L1,L2,...",
               help="Sub-trajectory lengths (m) of the relative error, e.g. 10,40,90 (default: 10..50% of the path).")
@@ -45,6 +42,9 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
     covariance.csv, timing.csv when present). GROUNDTRUTH: a EuRoC ASL folder, a EuRoC ground-truth
     CSV or a TUM file. Writes OUTDIR/metrics.json and PNGs; prints a summary on stderr.
     """
+    from vio_cli.evaluation.table import summary_tables
+    from vio_cli.pipeline.evaluate import run_evaluate
+
     if len(paths) < 2:
         raise click.UsageError("give at least one ESTIMATE and the GROUNDTRUTH")
     estimates, groundtruth = list(paths[:-1]), paths[-1]
@@ -56,11 +56,9 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
                                      param_hint="--labels")
     extra = list(overrides) + ([f"align={align}"] if align else []) + _segments(segments)
     options = load_config(EvaluateConfig, config_path, extra)
-    evaluation = evaluate_files(estimates, groundtruth, options, label_list)
-    files = render_outputs(evaluation, options.plots.enabled, options.plots.dpi, options.nees.tail_probability)
-    written = write_outputs(outdir, files)
-    for note in evaluation.metrics["notes"]:
+    run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
+    for note in run.evaluation.metrics["notes"]:
         console.print(f"[yellow]note:[/] {note}")
-    for table in summary_tables(evaluation.metrics):
+    for table in summary_tables(run.evaluation.metrics):
         console.print(table)
-    console.print(f"wrote {', '.join(p.name for p in written)} to {outdir}/")
+    console.print(run.describe())

@@ -10,8 +10,6 @@ from rich.markup import escape
 from rich.table import Table
 
 from vio_cli.cli.common import console
-from vio_cli.io.atomic import atomic_write_text
-from vio_cli.pipeline.report import build_report, gather_metrics, to_csv, to_markdown
 
 
 @click.command("report")
@@ -26,21 +24,20 @@ def command(results_dirs, lengths, out_prefix):
     Rows are sequences (the folders holding the metrics); each RESULTS_DIR is one
     configuration or method (a group of columns): ATE, relative error, update time.
     """
+    from vio_cli.pipeline.report import write_report
+
     try:
         lengths_m = [float(x) for x in lengths.split(",") if x.strip()]
     except ValueError:
         raise click.BadParameter(f"expected comma-separated numbers, got {lengths!r}", param_hint="--lengths")
     if not all(math.isfinite(L) and L > 0 for L in lengths_m):
         raise click.BadParameter(f"segment lengths must be positive metres, got {lengths!r}", param_hint="--lengths")
-    entries = gather_metrics([Path(d) for d in results_dirs])
-    header, rows = build_report(entries, lengths_m)
     prefix = Path(out_prefix) if out_prefix else Path(results_dirs[0]) / "report"
-    atomic_write_text(prefix.with_suffix(".md"), to_markdown(header, rows))
-    atomic_write_text(prefix.with_suffix(".csv"), to_csv(header, rows))
+    header, rows, written = write_report([Path(d) for d in results_dirs], lengths_m, prefix)
     table = Table(title=f"vio report ({len(rows)} sequences)")
     for i, h in enumerate(header):
         table.add_column(escape(h), justify="left" if i == 0 else "right")
     for r in rows:
         table.add_row(*(escape(c) for c in r))
     console.print(table)
-    console.print(f"written: {prefix.with_suffix('.md')}, {prefix.with_suffix('.csv')}")
+    console.print(f"written: {', '.join(str(p) for p in written)}")

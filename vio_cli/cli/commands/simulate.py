@@ -6,12 +6,11 @@ import time
 from pathlib import Path
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from vio_cli.cli.common import config_option, console, set_option
-from vio_cli.config import ConfigError, load_config
+from vio_cli.cli.progress import ProgressBars
+from vio_cli.config import config_error, config_source, load_config
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
 
 _STAGES = {"imu": "simulating IMU, ground truth, tracks", "render": "rendering frames"}
 
@@ -43,36 +42,35 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
         extra.append(f"trajectory.max_duration_s={duration}")
     if render:
         extra.append("render.enabled=true")
+    from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
+
     config = load_config(SimulationConfig, config_path, extra)
     out = Path(out_dir)
     targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
-    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
-               TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=False) as bar:
-        runs_task = bar.add_task("runs", total=len(targets), rate="") if runs > 1 else None
-        for target, run_seed in targets:
-            tasks: dict[str, tuple[int, float]] = {}
+    with ProgressBars(console) as bars:
+        for k, (target, run_seed) in enumerate(targets):
+            if runs > 1:
+                bars.progress("runs", k, len(targets))
+            started: dict[str, float] = {}
 
             def progress(stage: str, done: int, total: int) -> None:
-                if stage not in tasks:
-                    task = bar.add_task(f"{target.name}: {_STAGES.get(stage, stage)}", total=total, rate="")
-                    tasks[stage] = (task, time.perf_counter())
-                task, started = tasks[stage]
-                elapsed = time.perf_counter() - started
+                t0 = started.setdefault(stage, time.perf_counter())
+                elapsed = time.perf_counter() - t0
                 rate = f"{done / elapsed:.1f} frames/s" if stage == "render" and elapsed > 0 and done else ""
-                bar.update(task, completed=done, total=total, rate=rate)
+                bars.progress(f"{target.name}: {_STAGES.get(stage, stage)}", done, total, rate)
 
-            if source is None:
-                ds = simulate_dataset(config, run_seed, progress=progress)
-            else:
-                try:
+            try:
+                if source is None:
+                    ds = simulate_dataset(config, run_seed, progress=progress)
+                else:
                     ds = simulate_from_recording(source, config, run_seed, progress=progress)
-                except ValueError as exc:  # validate() style (key, problem): a config value that cannot work here
-                    key, problem = (exc.args + ("",))[:2] if len(exc.args) >= 2 else ("", str(exc))
-                    raise ConfigError(source, f"--from: key '{key}' {problem}") from None
+            except ValueError as exc:  # validate() style (key, problem): a value the scenario cannot use
+                if source is not None:
+                    raise config_error(source, exc, prefix="--from: ") from None
+                raise config_error(config_source(config_path, extra), exc) from None
             write_dataset(ds, target, progress=progress)
-            if runs_task is not None:
-                bar.advance(runs_task)
+            if runs > 1:
+                bars.progress("runs", k + 1, len(targets))
             n_kf = len(ds.keyframe_index)
             duration_s = (int(ds.imu.t_ns[-1]) - int(ds.imu.t_ns[0])) * 1e-9
             console.print(f"{target}: {len(ds.imu)} IMU samples, {duration_s:.1f} s, {len(ds.frame_t_ns)} camera frames"

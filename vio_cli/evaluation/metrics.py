@@ -1,5 +1,6 @@
 """`vio evaluate` as a library function: every metric of one or several estimates against one
-ground truth. Pure computation; reading is in readers.py, writing and plots in writers.py/plots.py."""
+ground truth. Pure computation; reading is in readers.py, rendering the outputs in render.py and
+plots.py."""
 
 from __future__ import annotations
 
@@ -19,8 +20,8 @@ from vio_cli.evaluation.relative import relative_error_summary, relative_errors,
 from vio_cli.evaluation.rpe import rpe_metrics
 from vio_cli.evaluation.states import state_errors, timing_metrics
 from vio_cli.evaluation.statistics import summary
+from vio_cli.io.metrics import SCHEMA
 
-SCHEMA = "vio-evaluate-metrics/1"
 # covariance rows and trajectory poses of one `vio optimize` run carry the same keyframe stamps
 # (ns in the CSV, 9 decimals in the TUM file): matched within 0.1 ms
 SAME_STAMP_S = 1e-4
@@ -71,12 +72,12 @@ def _consistency(est: Estimate, pair: Association, alignment: Alignment, options
     cov = est.covariances
     if cov is None:
         return None
-    ids_c, ids_p = matching_time_indices(cov.t_s, pair.est.timestamps, SAME_STAMP_S)
+    ids_c, ids_p = matching_time_indices(cov.t_ns * 1e-9, pair.est.timestamps, SAME_STAMP_S)
     if not ids_c:
         return None
     ids_c, ids_p = np.asarray(ids_c), np.asarray(ids_p)
-    if cov.poses is not None:  # the covariances' own estimate, at the rows ids_c
-        traj, ids_e = cov.poses, ids_c
+    if est.covariance_poses is not None:  # the covariances' own estimate, at the rows ids_c
+        traj, ids_e = est.covariance_poses, ids_c
     else:
         traj, ids_e = pair.est, ids_p
     traj = alignment.apply(traj) if options.nees.align == "same" else traj
@@ -216,15 +217,3 @@ def evaluate_estimates(estimates: list[Estimate], groundtruth: GroundTruthTrajec
 def evaluate(estimates: list[Estimate], groundtruth: GroundTruthTrajectory, options: EvaluateConfig | None = None) -> dict:
     """The metrics (the content of metrics.json) of `estimates` against `groundtruth`."""
     return evaluate_estimates(estimates, groundtruth, options).metrics
-
-
-def evaluate_files(estimate_paths, groundtruth_path, options: EvaluateConfig | None = None,
-                   labels: list[str] | None = None) -> Evaluation:
-    """Read the estimates and the ground truth (readers.py), then evaluate_estimates."""
-    from vio_cli.evaluation.readers import load_estimate, load_groundtruth
-
-    estimate_paths = list(estimate_paths)
-    if labels is not None and len(labels) != len(estimate_paths):
-        raise ValueError(f"{len(labels)} labels for {len(estimate_paths)} estimates")
-    estimates = [load_estimate(p, None if labels is None else labels[k]) for k, p in enumerate(estimate_paths)]
-    return evaluate_estimates(estimates, load_groundtruth(groundtruth_path), options)

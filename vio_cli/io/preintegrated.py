@@ -1,4 +1,4 @@
-"""The preintegrated measurements of K keyframe intervals, and their .npz file format.
+"""The .npz file of preintegrated measurements (vio_cli.data.Preintegrated).
 
 The file is the contract between `vio preintegrate`, `vio optimize` and users' own
 scripts ("vio-preintegrated/1"):
@@ -18,47 +18,16 @@ from __future__ import annotations
 
 import zipfile
 import zlib
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
+from vio_cli.data import Preintegrated
 from vio_cli.io.atomic import atomic_savez
 from vio_cli.io.errors import InputError
 
 FORMAT = "vio-preintegrated/1"
-
-
-@dataclass(frozen=True)
-class Preintegrated:
-    t_i_ns: np.ndarray
-    t_j_ns: np.ndarray
-    dt: np.ndarray
-    dR: np.ndarray
-    dv: np.ndarray
-    dp: np.ndarray
-    cov: np.ndarray
-    bias_gyro: np.ndarray
-    bias_acc: np.ndarray
-    dR_dbg: np.ndarray
-    dv_dbg: np.ndarray
-    dv_dba: np.ndarray
-    dp_dbg: np.ndarray
-    dp_dba: np.ndarray
-    gravity: np.ndarray
-    num_samples: np.ndarray
-    noise: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.dt)
-
-    def interval(self, k: int) -> "Preintegrated":
-        """The k-th interval as a Preintegrated of length 1 (gravity and noise shared)."""
-        kw = {f.name: getattr(self, f.name) for f in fields(self)}
-        for name, value in kw.items():
-            if name not in ("gravity", "noise"):
-                kw[name] = value[k:k + 1]
-        return Preintegrated(**kw)
 
 
 # per-interval arrays: shape after the leading K

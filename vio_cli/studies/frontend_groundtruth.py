@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vio_cli.io.tracks import Tracks
+from vio_cli.data import Tracks
 from vio_cli.simulation.render import backproject_to_walls, project_points
 
 

@@ -1,4 +1,4 @@
-"""cam0 images of an ASL folder: listing (data.csv), checking and decoding, with bad-image policy."""
+"""A camera's images on disk: listing (checking each file), decoding, with a bad-image policy."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from typing import Callable, Iterator
 import cv2
 import numpy as np
 
+from vio_cli.data import CameraFrames, Frame
+from vio_cli.io.atomic import atomic_output
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import mav0, read_camera_frames
 
 Warn = Callable[[str], None]
 
@@ -26,13 +27,6 @@ class FrameList:
         return len(self.t_ns)
 
 
-@dataclass(frozen=True)
-class Frame:
-    t_ns: int
-    image: np.ndarray  # uint8 grayscale, full resolution
-    decode_ms: float
-
-
 def _line_of(data_csv: Path, name: str) -> int | None:
     for n, raw in enumerate(data_csv.read_text().splitlines(), start=1):
         fields = [f.strip() for f in raw.split(",")]
@@ -41,15 +35,14 @@ def _line_of(data_csv: Path, name: str) -> int | None:
     return None
 
 
-def list_frames(dataset: str | Path, stride: int = 1, on_bad_image: str = "stop", warn: Warn | None = None,
-                camera: str = "cam0") -> FrameList:
-    """Frames named in mav0/<camera>/data.csv (every stride-th), checking that each file exists.
+def list_frames(frames: CameraFrames, stride: int = 1, on_bad_image: str = "stop",
+                warn: Warn | None = None) -> FrameList:
+    """Every stride-th frame of `frames`, checking that each file exists.
 
-    A file that does not exist stops with an InputError naming data.csv's line and the file
-    (on_bad_image="stop") or is dropped with a warning ("skip").
+    A file that does not exist stops with an InputError naming the line of the listing (data.csv)
+    and the file (on_bad_image="stop") or is dropped with a warning ("skip").
     """
-    frames = read_camera_frames(dataset, camera)
-    data_csv = mav0(dataset) / camera / "data.csv"
+    data_csv = frames.source
     keep_t, keep_paths = [], []
     for t, name in list(zip(frames.t_ns, frames.filenames))[::stride]:
         path = frames.folder / name
@@ -107,3 +100,11 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
             raise InputError(path, f"image is {image.shape[1]}x{image.shape[0]} but cam0/sensor.yaml says "
                                    f"{width}x{height}")
         yield Frame(t_ns=int(t), image=image, decode_ms=decode_ms)
+
+
+def write_image(path: Path, image: np.ndarray) -> None:
+    """An image as a PNG (written atomically); InputError naming the folder when that fails."""
+    path = Path(path)
+    with atomic_output(path, suffix=".png") as tmp:
+        if not cv2.imwrite(str(tmp), image):
+            raise InputError(path.parent, "cannot write images here")

@@ -6,12 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from vio_cli.backend.initialisation import groundtruth_state
-from vio_cli.backend.smoother import BackendProblem, OptimizeResult
+from vio_cli.backend.problem import BackendProblem
+from vio_cli.data import OptimizeResult, Trajectory
 from vio_cli.evaluation.absolute import absolute_trajectory_error
 from vio_cli.evaluation.relative import distances_travelled
+from vio_cli.geometry.rigid import gravity_vector
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import preintegrate_intervals
-from vio_cli.io.tum import TumTrajectory
 from vio_cli.simulation.dataset import SimulatedDataset
 
 
@@ -23,15 +24,15 @@ def problem_from_simulation(ds: SimulatedDataset, gravity: float = 9.81) -> Back
     noise = ImuNoise.from_sensor(ds.imu_sensor)
     init = groundtruth_state(gt, int(kt[0]))
     pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], init.bias_gyro, init.bias_acc, noise,
-                                 np.array([0.0, 0.0, -gravity]))
+                                 gravity_vector(gravity))
     return BackendProblem(pre, ds.tracks, ds.camera_sensor, noise, init, imu=ds.imu)
 
 
 def accuracy(res: OptimizeResult, ds: SimulatedDataset) -> dict:
     """Posyaw-aligned ATE (vio_cli.evaluation), final bias errors, distance travelled."""
     gt = ds.groundtruth
-    ate = absolute_trajectory_error(TumTrajectory(res.t_ns * 1e-9, res.p, res.R),
-                                    TumTrajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
+    ate = absolute_trajectory_error(Trajectory(res.t_ns * 1e-9, res.p, res.R),
+                                    Trajectory(gt.t_ns * 1e-9, gt.p, gt.R), align="posyaw")
     j = np.searchsorted(gt.t_ns, res.t_ns)
     i0, i1 = int(j[0]), int(j[-1])
     distance = float(distances_travelled(gt.p[i0:i1 + 1])[-1])

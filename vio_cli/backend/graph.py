@@ -1,0 +1,181 @@
+"""The factor graph of Sec. IV, built keyframe by keyframe for any solver.
+
+Per keyframe i: the variables X(i) (Pose3), V(i) (world velocity), B(i) (imuBias.ConstantBias),
+starting from the IMU prediction (eq. 38) from the estimate of keyframe i-1; a prior on the first
+state; one preintegrated IMU factor (eq. 45) and one bias random-walk factor (eq. 46-48) per
+interval; one structureless vision factor per feature track (Sec. VII), added once the track has
+enough observations (and parallax) and grown as it gains more.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.factors import (B, V, X, SmartFactorMaker, bias_random_walk_factor, bias_vectors,
+                                     gtsam_imu_factor, gtsam_preintegration, gtsam_preintegration_params,
+                                     imu_custom_factor, make_bias, prior_factors)
+from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe
+from vio_cli.imu.factor_math import predict_state
+from vio_cli.io.errors import InputError
+
+
+@dataclass
+class Track:
+    """A feature's observations [(keyframe, uv)] and its vision factor in the graph (if any)."""
+
+    obs: list
+    factor: object = None
+    slot: int | None = None  # the factor's index in the solver's graph
+    parallax_px: float = 0.0  # largest distance of an observation from the first one
+
+
+@dataclass
+class KeyframeFactors:
+    """What keyframe i adds to the graph, for a solver."""
+
+    index: int
+    factors: list  # new factors, in this order
+    values: gtsam.Values  # initial values of X(i), V(i), B(i)
+    grown: list = field(default_factory=list)  # (slot, key): vision factors grown in place by X(i)
+    new_vision: list = field(default_factory=list)  # (Track, position in `factors`): new vision factors
+    removed_slots: list = field(default_factory=list)  # vision factors to remove from the graph
+    observed: list = field(default_factory=list)  # (feature id, Track) observed at this keyframe
+
+
+@dataclass(frozen=True)
+class KeyframeState:
+    """An estimate of one keyframe's variables."""
+
+    pose: gtsam.Pose3
+    velocity: np.ndarray
+    bias: gtsam.imuBias.ConstantBias
+
+
+class GraphBuilder:
+    """The factors and initial values of each keyframe, and the feature tracks behind the vision factors."""
+
+    def __init__(self, problem: BackendProblem, cfg: OptimizeConfig):
+        self.problem = problem
+        self.cfg = cfg
+        self.keyframe_times = keyframe_times(problem.pre, problem.pre_path)
+        self.observations = observations_per_keyframe(problem.tracks, self.keyframe_times, problem.tracks_path)
+        self.maker = SmartFactorMaker(problem.camera, cfg.vision)
+        self.tracks: dict[int, Track] = {}
+        if cfg.imu_factor == "gtsam":
+            if problem.imu is None:
+                raise InputError(None, "--imu-factor gtsam needs the raw IMU samples")
+            g = np.asarray(problem.pre.gravity, float)
+            if np.abs(g[:2]).max() > 1e-9 or not g[2] < 0:
+                raise InputError(problem.pre_path, f"gravity {g.tolist()} is not along -z; GTSAM's ImuFactor "
+                                                   f"here uses the z-up world of MakeSharedU")
+            self.pim_params = gtsam_preintegration_params(problem.noise, -g[2], cfg.integration_sigma)
+        self.num_vision_factors = 0  # vision factors created (a grown copy counts once)
+        self.vision_factors: dict[int, object] = {}  # the vision factors in the graph now, by id()
+
+    @property
+    def num_keyframes(self) -> int:
+        return len(self.keyframe_times)
+
+    def vision_summary(self, values: gtsam.Values) -> dict:
+        """How many vision factors triangulate at `values` (the rest are zeroed: degenerate, behind
+        the camera, too far, or rejected as outliers)."""
+        valid = sum(bool(f.point(values).valid()) for f in self.vision_factors.values())
+        return {"vision_factors_valid": valid, "vision_factors_zeroed": len(self.vision_factors) - valid}
+
+    def _imu_factor_and_prediction(self, i: int, latest: KeyframeState):
+        """IMU factor (i-1, i) and the predicted (pose_i, vel_i) from the estimate of i-1 (eq. 38)."""
+        k = i - 1
+        pre = self.problem.pre
+        if self.cfg.imu_factor == "gtsam":
+            pim = gtsam_preintegration(self.problem.imu, int(pre.t_i_ns[k]), int(pre.t_j_ns[k]), self.pim_params,
+                                       pre.bias_gyro[k], pre.bias_acc[k])
+            nav = pim.predict(gtsam.NavState(latest.pose, latest.velocity), latest.bias)
+            return gtsam_imu_factor(pim, k, i), nav.pose(), np.asarray(nav.velocity())
+        bg, ba = bias_vectors(latest.bias)
+        R_j, p_j, v_j = predict_state(pre, k, latest.pose.rotation().matrix(), latest.pose.translation(),
+                                      latest.velocity, bg, ba)
+        return imu_custom_factor(pre, k, k, i), gtsam.Pose3(gtsam.Rot3(R_j), p_j), v_j
+
+    def keyframe(self, i: int, latest: KeyframeState | None) -> KeyframeFactors:
+        """The factors and values keyframe i adds; `latest` is the estimate of keyframe i-1 (None for i = 0)."""
+        factors = []
+        if i == 0:
+            s = self.problem.initial
+            pose, vel, bias = gtsam.Pose3(gtsam.Rot3(s.R), s.p), np.asarray(s.v, float), make_bias(s.bias_gyro, s.bias_acc)
+            factors += prior_factors(pose, vel, bias, self.cfg.prior, 0)
+        else:
+            f, pose, vel = self._imu_factor_and_prediction(i, latest)
+            bias = latest.bias
+            dt = (self.keyframe_times[i] - self.keyframe_times[i - 1]) * 1e-9
+            factors += [f, bias_random_walk_factor(i - 1, i, dt, self.problem.noise)]
+        values = gtsam.Values()
+        values.insert(X(i), pose)
+        values.insert(V(i), vel)
+        values.insert(B(i), bias)
+        update = KeyframeFactors(i, factors, values)
+        affected_keys = self.cfg.vision.growth == "affected-keys"
+        vis = self.cfg.vision
+        for fid, uv in zip(*self.observations[i]):
+            tr = self.tracks.get(int(fid))
+            # local map: a factor holding an observation older than the span (its track was seen
+            # again after a gap) stays in the graph as it is and the track starts afresh. Replacing
+            # it would mark its oldest keyframe, up to the start of the trajectory, and make iSAM2
+            # re-eliminate everything since (update time growing along the trajectory); growing a
+            # track without gaps marks keyframes of the last max_track_span only.
+            stale = (vis.max_track_span > 0 and tr is not None and tr.factor is not None
+                     and tr.obs[0][0] < i - vis.max_track_span)
+            if tr is None or (vis.max_track_gap > 0 and i - tr.obs[-1][0] > vis.max_track_gap) or stale:
+                tr = self.tracks[int(fid)] = Track([])  # a new track; the old factor stays as it is
+            update.observed.append((int(fid), tr))
+            tr.obs.append((i, uv))
+            dropped = vis.max_track_span > 0 and tr.obs[0][0] <= i - vis.max_track_span
+            if dropped:  # the factor keeps the observations of the last max_track_span keyframes only
+                tr.obs = [o for o in tr.obs if o[0] > i - vis.max_track_span]
+            tr.parallax_px = max(tr.parallax_px, float(np.hypot(*(uv - tr.obs[0][1]))))
+            if tr.factor is None and tr.parallax_px < vis.min_parallax_px:
+                continue
+            if tr.factor is not None and len(tr.obs) < vis.min_observations:
+                update.removed_slots.append(tr.slot)  # too few observations left in the span: remove the factor
+                del self.vision_factors[id(tr.factor)]
+                tr.factor, tr.slot = None, None
+                continue
+            if tr.factor is not None and affected_keys and not dropped:
+                tr.factor.add(np.asarray(uv, float), X(i))  # the factor in the graph grows in place
+                update.grown.append((tr.slot, X(i)))
+            elif len(tr.obs) >= vis.min_observations:
+                if tr.factor is not None:
+                    update.removed_slots.append(tr.slot)
+                    del self.vision_factors[id(tr.factor)]
+                else:
+                    self.num_vision_factors += 1
+                tr.factor = self.maker.make(tr.obs)
+                self.vision_factors[id(tr.factor)] = tr.factor
+                update.new_vision.append((tr, len(factors)))
+                factors.append(tr.factor)
+        return update
+
+    def assign_slots(self, update: KeyframeFactors, slots) -> None:
+        """Record where the solver put the new vision factors (slots[position in update.factors])."""
+        for tr, pos in update.new_vision:
+            tr.slot = int(slots[pos])
+
+    def end_tracks_before(self, observed: list, first_kept: int) -> None:
+        """For a solver that marginalises the keyframes before `first_kept`: the vision factors of the
+        tracks in `observed` ((feature id, Track)) that observe such a keyframe stay in the graph as
+        they are, to be marginalised with it, and their tracks end (a later observation of the feature
+        starts a new track and factor, so that no observation enters twice). Tracks without a factor
+        keep their observations from first_kept on."""
+        for fid, tr in observed:
+            if not tr.obs or tr.obs[0][0] >= first_kept:
+                continue
+            if tr.factor is None:
+                tr.obs = [o for o in tr.obs if o[0] >= first_kept]
+            else:
+                del self.vision_factors[id(tr.factor)]
+                tr.factor, tr.slot, tr.obs = None, None, []
+            if not tr.obs and self.tracks.get(fid) is tr:
+                del self.tracks[fid]  # also keeps self.tracks as small as the window

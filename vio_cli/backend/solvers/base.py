@@ -1,0 +1,99 @@
+"""The interface every solver implements; vio_cli.backend.optimize drives any of them.
+
+Per keyframe the driver hands the solver what the keyframe adds to the graph (add_keyframe); the
+solver updates its estimate (now, or later: a batch solver may wait for more keyframes) and says so
+by returning a SolveStep. The driver then reads the real-time view of the keyframes solved for the
+first time (estimate, marginal) and predicts the next keyframe from latest(). finish() returns the
+final estimate of every keyframe.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import gtsam
+import numpy as np
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.graph import GraphBuilder, KeyframeFactors, KeyframeState
+
+
+@dataclass(frozen=True)
+class SolveStep:
+    """One update of the estimate: its duration and the number of factors in the graph after it."""
+
+    update_ms: float
+    num_factors: int
+
+
+@dataclass(frozen=True)
+class KeyframeAdded:
+    """The slots the graph gave the keyframe's new factors (by position in KeyframeFactors.factors),
+    and the update of the estimate that followed (None: not updated yet)."""
+
+    slots: Sequence[int]
+    step: SolveStep | None
+
+
+@dataclass(frozen=True)
+class FinalEstimate:
+    """Every keyframe's final state and pose marginal; `values` holds the final values of the variables
+    still in the solver (for the vision-factor summary); `stats`: solver diagnostics."""
+
+    states: list  # KeyframeState per keyframe
+    pose_cov: np.ndarray  # (N,6,6)
+    values: gtsam.Values
+    stats: dict = field(default_factory=dict)
+
+
+class Solver(ABC):
+    """A MAP estimator of the keyframe states over the graph GraphBuilder builds."""
+
+    def __init__(self, cfg: OptimizeConfig, graph: GraphBuilder):
+        self.cfg = cfg
+        self.graph = graph
+        self.newest = -1  # the newest keyframe added
+
+    @abstractmethod
+    def add_keyframe(self, update: KeyframeFactors) -> KeyframeAdded:
+        """Add keyframe update.index (the next one) to the graph, and update the estimate if it is time."""
+
+    @abstractmethod
+    def estimate(self, i: int) -> KeyframeState:
+        """The current estimate of keyframe i (one whose real-time view is due, or the newest)."""
+
+    def latest(self) -> KeyframeState:
+        """The current estimate of the newest keyframe: the next keyframe is predicted from it."""
+        return self.estimate(self.newest)
+
+    @abstractmethod
+    def marginal(self, key: int) -> np.ndarray:
+        """The marginal covariance of variable `key` at the current estimate (tangent space)."""
+
+    @abstractmethod
+    def finish(self) -> FinalEstimate:
+        """The final estimate of every keyframe, after the last add_keyframe."""
+
+
+def isam2_params(cfg: OptimizeConfig) -> gtsam.ISAM2Params:
+    """ISAM2Params from the config's isam2 section (also the fixed-lag smoother's)."""
+    params = gtsam.ISAM2Params()
+    params.setRelinearizeThreshold(cfg.isam2.relinearize_threshold)
+    params.relinearizeSkip = cfg.isam2.relinearize_skip
+    params.setFactorization(cfg.isam2.factorization)
+    params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(cfg.isam2.wildfire_threshold))
+    params.enablePartialRelinearizationCheck = cfg.isam2.partial_relinearization_check
+    # a vision factor grown in place changes without iSAM2 relinearising it unless its cached
+    # linear factor is dropped (ISAM2 reuses linearFactors_ for keys it does not relinearise)
+    params.cacheLinearizedFactors = cfg.vision.growth != "affected-keys"
+    params.findUnusedFactorSlots = cfg.vision.growth == "replace"
+    return params
+
+
+def graph_of(factors: list) -> gtsam.NonlinearFactorGraph:
+    graph = gtsam.NonlinearFactorGraph()
+    for f in factors:
+        graph.push_back(f)
+    return graph

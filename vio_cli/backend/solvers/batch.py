@@ -1,0 +1,64 @@
+"""`--solver batch`: Levenberg-Marquardt over the whole graph (the paper's Fig. 6-7 reference),
+re-solved every `batch.reoptimize_every` keyframes (warm-started) so that new keyframes start from a
+good prediction, and once more at the last keyframe. A keyframe's real-time view is taken after the
+first solve that included it."""
+
+from __future__ import annotations
+
+import time
+
+import gtsam
+import numpy as np
+
+from vio_cli.backend.factors import B, V, X
+from vio_cli.backend.graph import KeyframeFactors, KeyframeState
+from vio_cli.backend.solvers.base import FinalEstimate, KeyframeAdded, Solver, SolveStep
+
+
+class BatchSolver(Solver):
+    def __init__(self, cfg, graph):
+        super().__init__(cfg, graph)
+        self.factors = gtsam.NonlinearFactorGraph()
+        self.values = gtsam.Values()
+        self._marginals: gtsam.Marginals | None = None  # of the last solve, made when first asked for
+
+    def _levenberg_marquardt(self) -> gtsam.Values:
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(self.cfg.batch.max_iterations)
+        params.setRelativeErrorTol(self.cfg.batch.relative_error_tol)
+        return gtsam.LevenbergMarquardtOptimizer(self.factors, self.values, params).optimize()
+
+    def add_keyframe(self, update: KeyframeFactors) -> KeyframeAdded:
+        i = update.index
+        for slot in update.removed_slots:  # vision.growth = replace: drop the old copy of a grown factor
+            self.factors.remove(slot)
+        first_slot = self.factors.size()
+        for f in update.factors:
+            self.factors.push_back(f)
+        slots = range(first_slot, first_slot + len(update.factors))
+        self.values.insert(update.values)
+        self.newest = i
+        if i % self.cfg.batch.reoptimize_every != 0 and i != self.graph.num_keyframes - 1:
+            return KeyframeAdded(slots, None)
+        t0 = time.perf_counter()
+        self.values = self._levenberg_marquardt()
+        self._marginals = None
+        return KeyframeAdded(slots, SolveStep((time.perf_counter() - t0) * 1e3, self.factors.nrFactors()))
+
+    def estimate(self, i: int) -> KeyframeState:
+        v = self.values
+        return KeyframeState(v.atPose3(X(i)), np.asarray(v.atVector(V(i))), v.atConstantBias(B(i)))
+
+    def marginal(self, key: int) -> np.ndarray:
+        if self._marginals is None:
+            self._marginals = gtsam.Marginals(self.factors, self.values)
+        return self._marginals.marginalCovariance(key)
+
+    def finish(self) -> FinalEstimate:
+        n = self.newest + 1
+        marginals = gtsam.Marginals(self.factors, self.values)
+        cov = np.array([marginals.marginalCovariance(X(i)) for i in range(n)])
+        return FinalEstimate([self.estimate(i) for i in range(n)], cov, self.values)
+
+
+SOLVER = BatchSolver

@@ -1,0 +1,63 @@
+"""Feature observations at keyframes: the front end's output and the back end's input."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """One row per observation: undistorted pixel coordinates `uv` of feature `feature_id` in camera
+    `camera_id` (0 = cam0, the index into the dataset's cameras) at keyframe time `t_ns`."""
+
+    t_ns: np.ndarray  # (M,) int64
+    feature_id: np.ndarray  # (M,) int64
+    uv: np.ndarray  # (M,2) undistorted pixels
+    camera_id: np.ndarray = field(default=None)  # (M,) int64; None: every row in cam0
+
+    def __post_init__(self):
+        if self.camera_id is None:
+            object.__setattr__(self, "camera_id", np.zeros(len(self.t_ns), dtype=np.int64))
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    @property
+    def keyframe_times_ns(self) -> np.ndarray:
+        return np.unique(self.t_ns)
+
+    @property
+    def cameras(self) -> np.ndarray:
+        """The camera ids that have observations."""
+        return np.unique(self.camera_id)
+
+    def select(self, rows: np.ndarray) -> "Tracks":
+        """The rows `rows` (a boolean mask or indices)."""
+        return Tracks(self.t_ns[rows], self.feature_id[rows], self.uv[rows], self.camera_id[rows])
+
+    def track_lengths(self) -> np.ndarray:
+        """Number of keyframe observations of each track (feature id)."""
+        _, counts = np.unique(self.feature_id, return_counts=True)
+        return counts
+
+
+@dataclass(frozen=True)
+class FrontendStats:
+    """Per processed frame: what the front end did and how long it took (frontend_stats.csv)."""
+
+    t_ns: np.ndarray
+    tracked: np.ndarray  # tracks continued from the previous frame
+    new: np.ndarray  # features detected
+    rejected: np.ndarray  # tracks dropped by the forward-backward check or RANSAC
+    is_keyframe: np.ndarray
+    time_ms: np.ndarray  # processing time, image decoding excluded
+    detect_ms: np.ndarray
+    track_ms: np.ndarray
+    reject_ms: np.ndarray
+    keyframe_ms: np.ndarray
+    decode_ms: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_ns)

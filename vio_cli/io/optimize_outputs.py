@@ -1,0 +1,160 @@
+"""The output folder of `vio optimize`: its files, written together (all or none) and read back.
+
+trajectory.tum           keyframe body (IMU) poses T_WB, TUM format: t[s] tx ty tz qx qy qz qw,
+                         the final (smoothed) estimate
+states.csv               EuRoC ground-truth columns: timestamp_ns, p, q (w first), v, bg, ba (smoothed)
+covariance.csv           `# timestamp_ns, c00..c55`, then per keyframe the 36 row-major entries of the
+                         6x6 marginal covariance of the pose, tangent [rotation, translation] in the
+                         body frame (GTSAM Pose3 right perturbation, as the NEES of eq. 56-57 needs),
+                         when that keyframe was the newest (the real-time estimate's covariance)
+trajectory_newest.tum    the pose estimates that covariance.csv belongs to: each keyframe's estimate
+                         right after the update that added it (`vio evaluate` pairs the two for NEES)
+covariance_smoothed.csv  (optional) the final smoothed marginals, same format, belonging to trajectory.tum
+timing.csv               `keyframe,timestamp_ns,num_factors,update_ms` per solver update
+run.yaml                 config, versions, sha256 of the inputs, counts
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from vio_cli.data import GroundTruth, OptimizeResult, PoseCovariances, Trajectory, UpdateTimes
+from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
+from vio_cli.io.atomic import atomic_write_texts, ensure_output_dir
+from vio_cli.io.csvtable import read_numeric_table
+from vio_cli.io.errors import InputError
+from vio_cli.io.euroc import format_groundtruth_csv, read_groundtruth_csv
+from vio_cli.io.tum import format_tum, read_tum
+
+TRAJECTORY_FILE = "trajectory.tum"
+STATES_FILE = "states.csv"
+COVARIANCE_FILE = "covariance.csv"
+COVARIANCE_POSES_FILE = "trajectory_newest.tum"
+SMOOTHED_COVARIANCE_FILE = "covariance_smoothed.csv"
+TIMING_FILE = "timing.csv"
+RUN_FILE = "run.yaml"
+# always written (covariance_smoothed.csv is optional)
+OUTPUT_FILES = (TRAJECTORY_FILE, STATES_FILE, COVARIANCE_FILE, COVARIANCE_POSES_FILE, TIMING_FILE, RUN_FILE)
+
+COVARIANCE_HEADER = "# timestamp_ns, " + ", ".join(f"c{r}{c}" for r in range(6) for c in range(6))
+TIMING_HEADER = "keyframe,timestamp_ns,num_factors,update_ms"
+
+
+# ------------------------------------------------------------------------------------------- writing
+
+def format_covariance_csv(t_ns: np.ndarray, cov: np.ndarray) -> str:
+    lines = [COVARIANCE_HEADER]
+    for t, c in zip(t_ns, cov.reshape(len(cov), 36)):
+        lines.append(f"{int(t)}," + ",".join(f"{x:.9g}" for x in c))
+    return "\n".join(lines) + "\n"
+
+
+def format_timing_csv(timing: UpdateTimes) -> str:
+    lines = [TIMING_HEADER]
+    for k, t, nf, ms in zip(timing.keyframe, timing.t_ns, timing.num_factors, timing.update_ms):
+        lines.append(f"{int(k)},{int(t)},{int(nf)},{ms:.4f}")
+    return "\n".join(lines) + "\n"
+
+
+def states_of(res: OptimizeResult) -> GroundTruth:
+    """The estimated states in the columns of a ground truth (states.csv)."""
+    return GroundTruth(res.t_ns, res.p, rotation_to_quat_wxyz(res.R), res.v, res.bias_gyro, res.bias_acc)
+
+
+def write_optimize_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict,
+                           smoothed_covariance: bool = True) -> list[Path]:
+    """Write every output file (together: all or none); returns their paths. run_info goes into run.yaml."""
+    outdir = Path(outdir)
+    ensure_output_dir(outdir)
+    texts = {
+        TRAJECTORY_FILE: format_tum(res.t_ns * 1e-9, res.p, res.R),
+        STATES_FILE: format_groundtruth_csv(states_of(res)),
+        COVARIANCE_FILE: format_covariance_csv(res.t_ns, res.pose_cov_newest),
+        COVARIANCE_POSES_FILE: format_tum(res.t_ns * 1e-9, res.p_newest, res.R_newest),
+        TIMING_FILE: format_timing_csv(res.update_times),
+        RUN_FILE: yaml.safe_dump(run_info, sort_keys=False),
+    }
+    if smoothed_covariance:
+        texts[SMOOTHED_COVARIANCE_FILE] = format_covariance_csv(res.t_ns, res.pose_cov)
+    elif (outdir / SMOOTHED_COVARIANCE_FILE).exists():  # not one left from an earlier run
+        (outdir / SMOOTHED_COVARIANCE_FILE).unlink()
+    atomic_write_texts({outdir / name: text for name, text in texts.items()})
+    return [outdir / name for name in texts]
+
+
+# ------------------------------------------------------------------------------------------- reading
+
+@dataclass(frozen=True)
+class OptimizeOutputs:
+    """What a `vio optimize` folder holds; the parts other than the trajectory are optional (a folder
+    assembled by hand, or by another tool)."""
+
+    trajectory: Trajectory
+    states: GroundTruth | None = None
+    covariance: PoseCovariances | None = None
+    covariance_poses: Trajectory | None = None  # the poses covariance.csv belongs to (trajectory_newest.tum)
+    timing: UpdateTimes | None = None
+
+
+def read_covariance_csv(path: str | Path) -> PoseCovariances:
+    path = Path(path)
+    t, rest, lines = read_numeric_table(path, 37)
+    cov = rest.reshape(-1, 6, 6)
+    asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
+    scale = np.abs(cov).max(axis=(1, 2))
+    bad = asym > 1e-6 * np.maximum(scale, 1e-300)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(path, f"covariance is not symmetric (asymmetry {asym[k]:.3g})", line=int(lines[k]))
+    eig_min = np.linalg.eigvalsh(0.5 * (cov + np.swapaxes(cov, 1, 2)))[:, 0]
+    bad = eig_min <= 0
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(path, f"covariance is not positive definite (smallest eigenvalue {eig_min[k]:.3g})",
+                         line=int(lines[k]))
+    return PoseCovariances(t_ns=t, cov=cov)
+
+
+def read_timing_csv(path: str | Path) -> UpdateTimes:
+    path = Path(path)
+    keyframe, rest, lines = read_numeric_table(path, 4, header_prefix=TIMING_HEADER.split(",")[0],
+                                               increasing_first=False)
+    if (rest[:, 2] < 0).any():
+        k = int(np.argmax(rest[:, 2] < 0))
+        raise InputError(path, "update_ms is negative", line=int(lines[k]))
+    # the timestamps exactly (the table's float64 columns would round nanoseconds since 1970)
+    try:
+        t_ns = np.loadtxt(path, delimiter=",", comments="#", skiprows=1, usecols=1, dtype=np.int64, ndmin=1)
+    except ValueError:
+        raise InputError(path, "column 2 (timestamp_ns) must hold integer nanoseconds") from None
+    return UpdateTimes(keyframe=keyframe, t_ns=t_ns, num_factors=rest[:, 1].astype(np.int64),
+                       update_ms=rest[:, 2].copy())
+
+
+def is_optimize_folder(path: str | Path) -> bool:
+    return Path(path).is_dir() and (Path(path) / TRAJECTORY_FILE).is_file()
+
+
+def read_optimize_outputs(folder: str | Path) -> OptimizeOutputs:
+    folder = Path(folder)
+    if not is_optimize_folder(folder):
+        raise InputError(folder, f"not a `vio optimize` output folder (no {TRAJECTORY_FILE} inside)")
+    states = covariance = poses = timing = None
+    if (folder / STATES_FILE).is_file():
+        states = read_groundtruth_csv(folder / STATES_FILE)
+    if (folder / COVARIANCE_FILE).is_file():
+        covariance = read_covariance_csv(folder / COVARIANCE_FILE)
+        if (folder / COVARIANCE_POSES_FILE).is_file():
+            poses = read_tum(folder / COVARIANCE_POSES_FILE)
+            t_cov = covariance.t_ns * 1e-9
+            if len(poses) != len(t_cov) or np.abs(poses.t_s - t_cov).max() > 1e-6:
+                raise InputError(folder / COVARIANCE_POSES_FILE, f"its {len(poses)} poses are not at the "
+                                                                 f"{len(t_cov)} times of {COVARIANCE_FILE} beside it")
+    if (folder / TIMING_FILE).is_file():
+        timing = read_timing_csv(folder / TIMING_FILE)
+    return OptimizeOutputs(trajectory=read_tum(folder / TRAJECTORY_FILE), states=states, covariance=covariance,
+                           covariance_poses=poses, timing=timing)

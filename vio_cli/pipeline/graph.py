@@ -1,0 +1,53 @@
+"""The pipeline's stage graph as data: what each stage reads and writes. `vio run` (pipeline.runner)
+plans from it, and the Makefile's rules follow it (tests/test_pipeline_make.py checks they agree).
+
+A stage reads parts of the dataset (vio_cli.data.dataset.PARTS), files of earlier stages and its
+config file, and writes files into the output folder OUT; its first output is its target (the file
+a Makefile rule makes). Which dataset parts are read can depend on the options (the ground truth
+for --init groundtruth): `dataset_parts` says which.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vio_cli.io.frontend_stats import STATS_FILE
+from vio_cli.io.metrics import METRICS_FILE
+from vio_cli.io.optimize_outputs import OUTPUT_FILES
+
+TRACKS_FILE = "tracks.csv"
+PREINTEGRATED_FILE = "preintegrated.npz"
+EVALUATION_DIR = "evaluation"
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    name: str
+    dataset_parts: tuple[str, ...]  # always read
+    reads: tuple[str, ...]  # outputs of earlier stages (relative to OUT)
+    writes: tuple[str, ...]  # relative to OUT; the first is the stage's target
+
+    @property
+    def target(self) -> str:
+        return self.writes[0]
+
+
+TRACK = StageSpec("track", ("camera_frames", "camera_sensor", "imu"), (), (TRACKS_FILE, STATS_FILE))
+PREINTEGRATE = StageSpec("preintegrate", ("imu", "imu_sensor"), (TRACKS_FILE,), (PREINTEGRATED_FILE,))
+OPTIMIZE = StageSpec("optimize", ("camera_sensor",), (PREINTEGRATED_FILE, TRACKS_FILE), OUTPUT_FILES)
+EVALUATE = StageSpec("evaluate", ("groundtruth",), OUTPUT_FILES, (f"{EVALUATION_DIR}/{METRICS_FILE}",))
+
+STAGES = (TRACK, PREINTEGRATE, OPTIMIZE, EVALUATE)
+STAGE_NAMES = tuple(s.name for s in STAGES)
+
+
+def dataset_parts(stage: StageSpec, *, preintegration_bias: str = "zero", init: str = "groundtruth",
+                  imu_factor: str = "ours") -> tuple[str, ...]:
+    """The dataset parts `stage` reads with these options."""
+    extra: tuple[str, ...] = ()
+    if stage is PREINTEGRATE and preintegration_bias == "groundtruth":
+        extra = ("groundtruth",)
+    if stage is OPTIMIZE:
+        extra = (("imu",) if init == "static" or imu_factor == "gtsam" else ()) + \
+                (("groundtruth",) if init == "groundtruth" else ())
+    return stage.dataset_parts + extra

@@ -1,0 +1,118 @@
+"""The back-end stage on files (`vio optimize`, and `vio run`'s third stage).
+
+Inputs: the dataset (its camera calibration: pinhole intrinsics and T_BS = T_BC, the camera in the
+body frame; its IMU samples for --imu-factor gtsam and --init static; its ground truth for --init
+groundtruth), the preintegrated intervals (.npz of `vio preintegrate`; its keyframes, noise densities
+and gravity are used) and tracks.csv (undistorted pixels at those keyframes). Outputs: the files of
+vio_cli.io.optimize_outputs, renamed into place together.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.optimize import optimize
+from vio_cli.backend.initialisation import groundtruth_state, static_state
+from vio_cli.backend.problem import BackendProblem, keyframe_times
+from vio_cli.data import OptimizeResult
+from vio_cli.imu.noise import ImuNoise
+from vio_cli.io.atomic import check_output_dir
+from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
+from vio_cli.io.optimize_outputs import write_optimize_outputs
+from vio_cli.io.preintegrated import load_preintegrated
+from vio_cli.io.provenance import sha256_file, versions
+from vio_cli.io.tracks import read_tracks
+from vio_cli.pipeline.hooks import SILENT, Hooks
+
+
+def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | Path,
+                 cfg: OptimizeConfig) -> tuple[BackendProblem, dict[str, Path]]:
+    """The BackendProblem and the input files it was read from (for checksums)."""
+    ds = open_dataset(dataset)
+    pre = load_preintegrated(preintegrated)
+    kf_t = keyframe_times(pre, str(preintegrated))
+    trk = read_tracks(tracks)
+    if len(trk) == 0:
+        raise InputError(tracks, "no observations")
+    camera = ds.camera_sensor()
+    inputs = {"preintegrated": Path(preintegrated), "tracks": Path(tracks), "cam0_sensor": ds.file("camera_sensor")}
+    imu = None
+    if cfg.imu_factor == "gtsam" or cfg.init == "static":
+        imu = ds.imu()
+        inputs["imu0"] = ds.file("imu")
+    if cfg.init == "groundtruth":
+        gt_file = ds.file("groundtruth")
+        if not ds.has_groundtruth():
+            raise InputError(gt_file, "--init groundtruth needs the dataset's ground truth (file not found); "
+                                      "use --init static for a recording that starts still")
+        initial = groundtruth_state(ds.groundtruth(), int(kf_t[0]), gt_file)
+        inputs["groundtruth"] = gt_file
+    else:
+        initial = static_state(imu, int(kf_t[0]), cfg.static_init, ds.file("imu"))
+    problem = BackendProblem(pre=pre, tracks=trk, camera=camera, noise=ImuNoise.from_array(pre.noise),
+                             initial=initial, imu=imu, pre_path=str(preintegrated), tracks_path=str(tracks))
+    return problem, inputs
+
+
+def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, inputs: dict[str, Path],
+             res: OptimizeResult) -> dict:
+    """The contents of run.yaml: the config, versions, checksums of the inputs, the first state, counts."""
+    init = problem.initial
+    return {
+        "command": "vio optimize",
+        "dataset": str(dataset),
+        "config": asdict(cfg),
+        "versions": versions(),
+        "inputs_sha256": {k: sha256_file(p) for k, p in inputs.items()},
+        "initial_state": {"source": init.source, "t_ns": init.t_ns, "still_from_ns": init.still_from_ns,
+                          "still_to_ns": init.still_to_ns,
+                          "bias_gyro": [float(x) for x in init.bias_gyro],
+                          "bias_acc": [float(x) for x in init.bias_acc]},
+        "keyframes": int(len(res.t_ns)),
+        "observations": int(len(problem.tracks)),
+        "smart_factors": int(res.stats.get("smart_factors", 0)),
+        "covariance": {"covariance.csv": "marginal of each keyframe's pose when it was the newest (real-time), "
+                                         "belonging to trajectory_newest.tum; tangent [rot, trans], body frame",
+                       "covariance_smoothed.csv": "final smoothed marginals, belonging to trajectory.tum"},
+        "median_update_ms": float(np.median(res.timing_update_ms)),
+    }
+
+
+@dataclass(frozen=True)
+class OptimizeRun:
+    result: OptimizeResult
+    run_info: dict
+    out_dir: Path
+    solver: str
+    imu_factor: str
+
+    def describe(self) -> str:
+        return (f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
+                f"median update {self.run_info['median_update_ms']:.2f} ms ({self.solver}, imu factor "
+                f"{self.imu_factor}) -> {self.out_dir}")
+
+
+def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | Path, out_dir: str | Path,
+                 cfg: OptimizeConfig, hooks: Hooks = SILENT) -> OptimizeRun:
+    """Estimate every keyframe state of DATASET and write the output folder (all files or none).
+    BackendError (an InputError) on a numerical failure."""
+    check_output_dir(out_dir)  # fail before the optimisation, not after it
+    problem, inputs = load_problem(dataset, preintegrated, tracks, cfg)
+    started = None
+
+    def progress(i: int, n: int) -> None:
+        nonlocal started
+        if started is None:  # from the first keyframe: loading is not optimising
+            started = time.perf_counter()
+        hooks.progress("optimize", i, n, f"{i / max(time.perf_counter() - started, 1e-9):.1f} kf/s")
+
+    res = optimize(problem, cfg, progress)
+    info = run_info(dataset, cfg, problem, inputs, res)
+    write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance)
+    return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor)

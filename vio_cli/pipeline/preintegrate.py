@@ -1,0 +1,103 @@
+"""The IMU preintegration stage on files: a dataset's IMU and the keyframe times in, a
+vio-preintegrated/1 .npz out (`vio preintegrate`, and `vio run`'s second stage)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vio_cli.data import Dataset, Preintegrated, interpolate_groundtruth
+from vio_cli.geometry.rigid import gravity_vector
+from vio_cli.imu.config import ImuConfig
+from vio_cli.imu.preintegration import consecutive_intervals, keyframe_times_at_rate, preintegrate_intervals
+from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
+from vio_cli.io.preintegrated import save_preintegrated
+from vio_cli.io.tracks import read_keyframe_times
+from vio_cli.pipeline.hooks import SILENT, Hooks
+
+# show progress from this many intervals on (below, the integration takes well under a second)
+PROGRESS_MIN_INTERVALS = 20000
+
+
+@dataclass(frozen=True)
+class KeyframeSchedule:
+    """Where the keyframes come from: a file (a tracks.csv or one ns timestamp per line) or a rate."""
+
+    file: Path | None = None
+    rate_hz: float | None = None
+
+    def __post_init__(self):
+        if (self.file is None) == (self.rate_hz is None):
+            raise ValueError("give exactly one of a keyframe file or a rate")
+
+    def times(self, imu, groundtruth=None) -> tuple[np.ndarray, str]:
+        """The keyframe times and where they came from (for messages). At a rate, the keyframes
+        cover the IMU span (and the ground truth's, when given)."""
+        if self.file is not None:
+            return read_keyframe_times(self.file), str(self.file)
+        source = f"--rate {self.rate_hz:g}"
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise InputError(source, "the rate must be a positive number")
+        if len(imu) > 1 and self.rate_hz > imu.rate_hz:
+            raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({imu.rate_hz:.0f} Hz): keyframe "
+                                     f"intervals would hold no IMU sample")
+        span = (None, None) if groundtruth is None else (groundtruth.t_ns[0], groundtruth.t_ns[-1])
+        times = keyframe_times_at_rate(imu, self.rate_hz, *span)
+        if len(times) < 2:
+            raise InputError(source, f"{self.rate_hz:g} Hz gives fewer than 2 keyframes over the IMU span")
+        return times, source
+
+
+def groundtruth_biases(dataset: Dataset, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ground truth's gyro and accelerometer bias at the times t_ns (K,3 each)."""
+    gt = dataset.groundtruth()
+    covered = gt.covers(t_ns)
+    if not covered.all():
+        bad = int(t_ns[np.argmax(~covered)])
+        raise InputError(dataset.file("groundtruth"), f"keyframe time {bad} ns is outside the ground-truth span "
+                                                      f"[{int(gt.t_ns[0])}, {int(gt.t_ns[-1])}] ns")
+    at = interpolate_groundtruth(gt, t_ns)
+    return at.bg, at.ba
+
+
+@dataclass(frozen=True)
+class PreintegrateRun:
+    preintegrated: Preintegrated
+    out_path: Path
+
+    def describe(self) -> str:
+        pre = self.preintegrated
+        return (f"preintegrated {len(pre)} intervals ({int(pre.num_samples.sum() - len(pre))} IMU steps, "
+                f"{pre.dt.sum():.2f} s) -> {self.out_path}")
+
+
+def run_preintegrate(dataset: str | Path, out_path: str | Path, config: ImuConfig, keyframes: KeyframeSchedule, *,
+                     bias_gyro=(0.0, 0.0, 0.0), bias_acc=(0.0, 0.0, 0.0), bias_from_groundtruth: bool = False,
+                     hooks: Hooks = SILENT) -> PreintegrateRun:
+    """Preintegrate the IMU of DATASET between consecutive keyframes, linearised about the bias given
+    (the back end corrects it to first order, eq. 44) or the ground truth's at each t_i (studies);
+    the noise densities are the IMU calibration's unless `config` overrides them."""
+    ds = open_dataset(dataset)
+    noise = config.resolve(ds.imu_sensor())
+    imu = ds.imu()
+    gt = ds.groundtruth() if bias_from_groundtruth else None
+    times, source = keyframes.times(imu, gt)
+    t_i, t_j = consecutive_intervals(times)
+    if bias_from_groundtruth:
+        bias_gyro, bias_acc = groundtruth_biases(ds, t_i)
+    progress = None
+    if len(t_i) >= PROGRESS_MIN_INTERVALS:
+        done = 0
+        hooks.progress("preintegrating", 0, len(t_i), "")
+
+        def progress(n: int) -> None:
+            nonlocal done
+            done += n
+            hooks.progress("preintegrating", done, len(t_i), "")
+    pre = preintegrate_intervals(imu, t_i, t_j, bias_gyro, bias_acc, noise, gravity_vector(config.gravity),
+                                 times_source=source, progress=progress)
+    save_preintegrated(out_path, pre)
+    return PreintegrateRun(pre, Path(out_path))
