@@ -1,10 +1,18 @@
 # vio-cli. `make help` lists the targets.
 #
-# The pipeline targets are the stage files, so make re-runs only what is stale:
+# `make sample` and `make test` set everything up themselves: a virtual environment in .venv/ with
+# vio-cli installed (editable) and the test tools, made from pyproject.toml.
+#
+# The pipeline targets are the stage files, so make re-runs only what is stale; their rules follow
+# the stage graph of vio_cli/pipeline/graph.py (tests/test_pipeline_make.py checks that they agree):
 #   make OUT=results/V1_01 DATASET=/data/V1_01_easy evaluate
 #   make -j2 sequences DATA_ROOT=/data/euroc RESULTS=results/euroc
 PYTHON ?= python3
-VIO ?= vio
+VENV ?= .venv
+VENV_PYTHON := $(VENV)/bin/python
+INSTALLED := $(VENV)/.installed
+# the vio of the virtual environment once there is one, else the one on PATH
+VIO ?= $(if $(wildcard $(VENV)/bin/vio),$(VENV)/bin/vio,vio)
 CONFIGS ?= configs
 DATASET ?= sample_data
 OUT ?= results/$(notdir $(abspath $(DATASET)))
@@ -12,7 +20,6 @@ DATA_ROOT ?= data
 RESULTS ?= results
 # first state of the back end: groundtruth (studies; the dataset has it) or static
 INIT ?= groundtruth
-PREINTEGRATE_BIAS ?= --bias-gyro 0,0,0 --bias-acc 0,0,0
 # USE_DATASET_TRACKS=1: take DATASET/tracks.csv (a simulated dataset's own) and skip the front end
 USE_DATASET_TRACKS ?= 0
 ifeq ($(USE_DATASET_TRACKS),1)
@@ -20,42 +27,57 @@ TRACKS = $(DATASET)/tracks.csv
 else
 TRACKS = $(OUT)/tracks.csv
 endif
+ifeq ($(INIT),groundtruth)
+INIT_INPUTS = $(DATASET)/mav0/state_groundtruth_estimate0/data.csv
+else
+INIT_INPUTS = $(DATASET)/mav0/imu0/data.csv
+endif
 
-.PHONY: help install test bench sample sample-data track preintegrate optimize evaluate sequences
+.PHONY: help install test lint bench sample sample-data track preintegrate optimize evaluate sequences
 
 help:
-	@echo "make install       install vio-cli (editable) with test extras"
-	@echo "make test          run the test suite"
+	@echo "make sample        set up .venv, then run the whole pipeline on sample_data/ and print the accuracy"
+	@echo "make test          set up .venv, then run the linter and the test suite"
+	@echo "make install       set up .venv only (python3 -m venv, pip install -e '.[test]')"
 	@echo "make bench         run the benchmarks (figures side by side with their references)"
-	@echo "make sample        install, then run the whole pipeline on sample_data/ and print the accuracy"
 	@echo "make sample-data   regenerate sample_data/ bit for bit with vio simulate"
 	@echo "make OUT=... DATASET=... track|preintegrate|optimize|evaluate   one stage (and what it needs)"
 	@echo "make -j2 sequences DATA_ROOT=... RESULTS=...   every sequence folder under DATA_ROOT, then vio report"
 	@echo "  (USE_DATASET_TRACKS=1: a simulated dataset's own tracks.csv instead of the front end; INIT=static)"
 
-install:
-	$(PYTHON) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+$(INSTALLED): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV_PYTHON) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	touch $@
 
-test:
-	$(PYTHON) -m pytest tests
+install: $(INSTALLED)
 
-bench:
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done
+lint: $(INSTALLED)
+	$(VENV_PYTHON) -m ruff check vio_cli tests benchmarks
 
-sample: install
-	$(VIO) run sample_data -o results/sample_data --config $(CONFIGS)/pipeline.yaml
+test: lint
+	$(VENV_PYTHON) -m pytest tests
 
-# ---- the pipeline, one rule per stage file ------------------------------------------
-$(OUT)/tracks.csv: $(DATASET)/mav0/cam0/data.csv $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/data.csv $(CONFIGS)/euroc.yaml
-	$(VIO) track $(DATASET) -o $@ --config $(CONFIGS)/euroc.yaml
+bench: $(INSTALLED)
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(VENV_PYTHON) $$b || exit 1; done
 
-$(OUT)/preintegrated.npz: $(TRACKS) $(DATASET)/mav0/imu0/data.csv $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/imu.yaml
-	$(VIO) preintegrate $(DATASET) --keyframes $(TRACKS) $(PREINTEGRATE_BIAS) -o $@ --config $(CONFIGS)/imu.yaml
+sample: $(INSTALLED)
+	$(VENV)/bin/vio run sample_data -o results/sample_data --config $(CONFIGS)/pipeline.yaml
 
-$(OUT)/trajectory.tum: $(OUT)/preintegrated.npz $(TRACKS) $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/sensor.yaml $(CONFIGS)/optimize.yaml
+sample-data: $(INSTALLED)
+	$(VENV)/bin/vio simulate -o sample_data --config $(CONFIGS)/sample.yaml --seed 0 --render
+
+# ---- the pipeline, one rule per stage target ------------------------------------------
+$(OUT)/tracks.csv: $(DATASET)/mav0/cam0/data.csv $(DATASET)/mav0/cam0/sensor.yaml $(DATASET)/mav0/imu0/data.csv $(CONFIGS)/frontend.yaml
+	$(VIO) track $(DATASET) -o $@ --config $(CONFIGS)/frontend.yaml
+
+$(OUT)/preintegrated.npz: $(DATASET)/mav0/imu0/data.csv $(DATASET)/mav0/imu0/sensor.yaml $(TRACKS) $(CONFIGS)/imu.yaml
+	$(VIO) preintegrate $(DATASET) --keyframes $(TRACKS) -o $@ --config $(CONFIGS)/imu.yaml
+
+$(OUT)/trajectory.tum: $(DATASET)/mav0/cam0/sensor.yaml $(INIT_INPUTS) $(OUT)/preintegrated.npz $(TRACKS) $(CONFIGS)/optimize.yaml
 	$(VIO) optimize $(DATASET) --preintegrated $(OUT)/preintegrated.npz --tracks $(TRACKS) -o $(OUT) --init $(INIT) --config $(CONFIGS)/optimize.yaml
 
-$(OUT)/evaluation/metrics.json: $(OUT)/trajectory.tum $(DATASET)/mav0/state_groundtruth_estimate0/data.csv $(CONFIGS)/evaluate.yaml
+$(OUT)/evaluation/metrics.json: $(DATASET)/mav0/state_groundtruth_estimate0/data.csv $(OUT)/trajectory.tum $(CONFIGS)/evaluate.yaml
 	$(VIO) evaluate $(OUT) $(DATASET) -o $(OUT)/evaluation --config $(CONFIGS)/evaluate.yaml
 
 track: $(TRACKS)
@@ -70,6 +92,3 @@ sequences: $(addprefix seq/,$(notdir $(SEQUENCES)))
 
 seq/%:
 	$(MAKE) --no-print-directory DATASET=$(DATA_ROOT)/$* OUT=$(RESULTS)/$* evaluate
-
-sample-data:
-	$(VIO) simulate -o sample_data --config $(CONFIGS)/sample.yaml --seed 0 --render

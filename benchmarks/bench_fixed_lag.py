@@ -22,15 +22,14 @@ import argparse
 import time
 
 import numpy as np
+from bench_optimize import flatness  # the same figures as the iSAM2 benchmark (run from the repo root)
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
-
-from bench_optimize import flatness  # the same figures as the iSAM2 benchmark (run from the repo root)
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 COMMAND = "python benchmarks/bench_fixed_lag.py"
 
@@ -77,7 +76,8 @@ def main() -> None:
     print(f"fixed-lag window: {int(w.max())} variables ({int(w.max()) // 3} keyframes) from update "
           f"{int(np.argmax(w == w.max()))} on; factors in the smoother at the end {int(res.timing_num_factors[-1])} "
           f"(full iSAM2: {int(full[7].timing_num_factors[-1])})")
-    print(f"variables re-eliminated per update (median): fixed-lag {np.median(res.stats['variables_reeliminated']):.0f} "
+    print("variables re-eliminated per update (median): "
+          f"fixed-lag {np.median(res.stats['variables_reeliminated']):.0f} "
           f"(the marginalised keyframes must be eliminated first, so each update re-eliminates the window), "
           f"full iSAM2 {np.median(full[7].stats['variables_reeliminated']):.0f}")
     print(f"fixed-lag, outside the timed update (medians): covariances {np.median(res.stats['covariance_ms']):.2f} ms, "

@@ -32,9 +32,9 @@ sys.path.insert(0, str(REPO))
 from vio_cli.cli.main import cli  # noqa: E402
 from vio_cli.config import load_config  # noqa: E402
 from vio_cli.frontend.config import FrontendConfig  # noqa: E402
+from vio_cli.io.dataset import open_dataset  # noqa: E402
 from vio_cli.io.images import decode_image, list_frames  # noqa: E402
 from vio_cli.pipeline.track import track_dataset  # noqa: E402
-from vio_cli.io.dataset import open_dataset  # noqa: E402
 
 REAL = REPO.parent / "shared" / "data" / "euroc_v1_01_static"
 BUDGET_MS = 3.0
@@ -122,10 +122,13 @@ def bench(name: str, dataset: Path, cfg: FrontendConfig, repeats: int, threads: 
         cv2.setNumThreads(n)
         ref = median_of([reference(images, K) for _ in range(repeats)])
         print(f"  cv2.setNumThreads({n}):")
-        print(f"    vio track   {m['time']:6.2f} ms/frame = {1e3 / m['time']:6.0f} frames/s  (detect {m['detect']:.2f}, "
+        print(f"    vio track   {m['time']:6.2f} ms/frame = {1e3 / m['time']:6.0f} frames/s  "
+              f"(detect {m['detect']:.2f}, "
               f"track {m['track']:.2f}, reject {m['reject']:.2f}, keyframe {m['keyframe']:.2f} ms); "
-              f"gyro integration {m['gyro']:.3f} ms; decode {m['decode']:.2f} ms apart; {m['tracked']:.0f} tracks/frame, {m['new']:.1f} new/frame")
-        print(f"    reference   {ref['time']:6.2f} ms/frame = {1e3 / ref['time']:6.0f} frames/s  (Shi-Tomasi {ref['detect']:.2f}, "
+              f"gyro integration {m['gyro']:.3f} ms; decode {m['decode']:.2f} ms apart; "
+              f"{m['tracked']:.0f} tracks/frame, {m['new']:.1f} new/frame")
+        print(f"    reference   {ref['time']:6.2f} ms/frame = {1e3 / ref['time']:6.0f} frames/s  "
+              f"(Shi-Tomasi {ref['detect']:.2f}, "
               f"KLT {ref['track']:.2f}, 5-point {ref['reject']:.2f} ms)")
         print(f"    ratio vio track / reference = {m['time'] / ref['time']:.2f}; vio track / budget {BUDGET_MS} ms = "
               f"{m['time'] / BUDGET_MS:.2f} ({'within' if m['time'] <= BUDGET_MS else 'OVER'} budget)")

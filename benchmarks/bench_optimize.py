@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 COMMAND = "python benchmarks/bench_optimize.py"
 OUT = Path(__file__).resolve().parent / "out" / "bench_optimize.png"
@@ -111,7 +111,8 @@ def main() -> None:
     print(f"reference GTSAM ImuFactor / ours median: {rows[1][1] / default[1]:.2f}; "
           f"newAffectedKeys / replace: {rows[2][1] / default[1]:.2f}; skip 1 / skip 10: {rows[3][1] / default[1]:.2f}")
     bk, bms = batch.timing_keyframe, batch.timing_update_ms
-    print(f"\nbatch LM (re-solved at every keyframe, warm start): total {batch_wall:.1f} s, ATE {b_acc['trans_rmse_m']:.4f} m "
+    print(f"\nbatch LM (re-solved at every keyframe, warm start): total {batch_wall:.1f} s, "
+          f"ATE {b_acc['trans_rmse_m']:.4f} m "
           f"(iSAM2 {default[6]:.4f} m, ratio {default[6] / b_acc['trans_rmse_m']:.3f})")
     shown = list(zip(bk, bms))[::25]
     if shown[-1][0] != bk[-1]:

@@ -24,9 +24,9 @@ import time
 import gtsam
 import numpy as np
 
+from vio_cli.data import ImuSamples
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import consecutive_intervals, preintegrate_intervals
-from vio_cli.data import ImuSamples
 
 COMMAND = "python benchmarks/bench_preintegration.py"
 RATE_HZ = 200

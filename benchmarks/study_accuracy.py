@@ -28,11 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 COMMAND = "python benchmarks/study_accuracy.py"
 LOCAL_MAP = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
@@ -44,7 +44,8 @@ def row(label: str, a: dict, seconds: float) -> str:
             f"{a['bias_gyro_error']:10.2e} {a['bias_acc_error']:10.2e} {seconds:7.1f}")
 
 
-HEADER = f"{'run':28s} {'ATE m':>8s} {'% dist':>7s} {'rot deg':>8s} {'|dbg| r/s':>10s} {'|dba| m/s2':>10s} {'time s':>7s}"
+HEADER = (f"{'run':28s} {'ATE m':>8s} {'% dist':>7s} {'rot deg':>8s} {'|dbg| r/s':>10s} {'|dba| m/s2':>10s} "
+          f"{'time s':>7s}")
 
 
 def run(problem, ds, cfg):
@@ -76,7 +77,8 @@ def paper_scenario(seeds, batch: bool, local_map: bool, random_features: bool) -
             print(row(f"seed {seed} batch LM", b, sec), flush=True)
     mean = lambda rows, k: float(np.mean([r[k] for r in rows]))  # noqa: E731
     print(f"\nmean iSAM2: ATE {mean(isam, 'trans_rmse_m'):.4f} m = {mean(isam, 'trans_rmse_percent'):.3f} % of "
-          f"{mean(isam, 'distance_m'):.0f} m (target <= 0.1 %: {'PASS' if mean(isam, 'trans_rmse_percent') <= 0.1 else 'FAIL'}), "
+          f"{mean(isam, 'distance_m'):.0f} m "
+          f"(target <= 0.1 %: {'PASS' if mean(isam, 'trans_rmse_percent') <= 0.1 else 'FAIL'}), "
           f"rot {mean(isam, 'rot_rmse_deg'):.3f} deg, |dbg| {mean(isam, 'bias_gyro_error'):.2e}, "
           f"|dba| {mean(isam, 'bias_acc_error'):.2e}")
     if bat:

@@ -21,13 +21,13 @@ import time
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.studies.simulated_backend import problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
-from vio_cli.evaluation.nees import BLOCKS, acceptance_band, average_nees, dof, nees, pose_errors
 from vio_cli.data import interpolate_groundtruth
+from vio_cli.evaluation.nees import BLOCKS, acceptance_band, average_nees, dof, nees, pose_errors
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
+from vio_cli.studies.simulated_backend import problem_from_simulation
 
 COMMAND = "python benchmarks/study_consistency.py"
 

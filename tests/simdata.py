@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.io.preintegrated import save_preintegrated
 from vio_cli.imu.preintegration import preintegrate_intervals
+from vio_cli.io.preintegrated import save_preintegrated
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset, write_dataset
 

@@ -10,24 +10,22 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from simdata import write_optimize_inputs
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.initialisation import static_state
 from vio_cli.backend.optimize import optimize
-from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_optimize_outputs
-from vio_cli.pipeline.optimize import load_problem, run_info
 from vio_cli.cli.main import cli
-from vio_cli.config import load_config
+from vio_cli.data import Trajectory
 from vio_cli.evaluation.absolute import absolute_trajectory_error
 from vio_cli.evaluation.readers import load_estimate
-from vio_cli.io.errors import InputError
 from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import read_groundtruth_csv
+from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_optimize_outputs
 from vio_cli.io.tracks import read_tracks, write_tracks
-from vio_cli.data import Trajectory
 from vio_cli.io.tum import read_tum
-
-from simdata import write_optimize_inputs
+from vio_cli.pipeline.optimize import load_problem, run_info
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -7,10 +7,17 @@ import gtsam
 import numpy as np
 import pytest
 from gtsam.symbol_shorthand import B, V, X
-
+from gtsam.utils.numerical_derivative import numericalDerivative11
 from test_backend_scenario import make_scene, preintegrate_scene
-from vio_cli.backend.factors import (bias_random_walk_factor, gtsam_imu_factor, gtsam_preintegration,
-                                     gtsam_preintegration_params, imu_custom_factor, make_bias)
+
+from vio_cli.backend.factors import (
+    bias_random_walk_factor,
+    gtsam_imu_factor,
+    gtsam_preintegration,
+    gtsam_preintegration_params,
+    imu_custom_factor,
+    make_bias,
+)
 
 
 @pytest.fixture(scope="module")
@@ -34,21 +41,17 @@ def _perturbed_values(scene, k0: int, k1: int, rng, scale: float = 0.02) -> gtsa
 
 
 def _numerical_jacobians(factor, values: gtsam.Values, h: float = 1e-6):
-    """Central differences of the whitened error through each variable's retraction."""
+    """Central differences of the whitened error through each variable's retraction (gtsam's
+    numerical derivative, one variable at a time)."""
+    typed = {"x": values.atPose3, "v": values.atVector, "b": values.atConstantBias}
     out = []
     for key in factor.keys():
-        base = values
-        d = 6 if chr(gtsam.Symbol(key).chr()) in "xb" else 3
-        J = np.zeros((9, d))
-        for c in range(d):
-            e = np.zeros(d)
-            e[c] = h
-            dp = gtsam.VectorValues()
-            dp.insert(key, e)
-            dm = gtsam.VectorValues()
-            dm.insert(key, -e)
-            J[:, c] = (factor.whitenedError(base.retract(dp)) - factor.whitenedError(base.retract(dm))) / (2 * h)
-        out.append(J)
+        def error(x, key=key):
+            moved = gtsam.Values(values)
+            moved.update(key, x)
+            return factor.whitenedError(moved)
+
+        out.append(numericalDerivative11(error, typed[chr(gtsam.Symbol(key).chr())](key), h))
     return out
 
 
@@ -95,8 +98,9 @@ def test_custom_factor_matches_gtsam_imu_factor(scene_and_pre):
         bg, ba = gt.bg[0] * 3, gt.ba[0] * 3  # away from the linearisation point (zero)
         nav = pim.predict(gtsam.NavState(gtsam.Rot3(gt.R[a]), gt.p[a], gt.v[a]), make_bias(bg, ba))
         R, p, v = predict_state(pre, k, gt.R[a], gt.p[a], gt.v[a], bg, ba)
-        worst_pred = max(worst_pred, np.linalg.norm(gtsam.Rot3.Logmap(gtsam.Rot3(R.T @ nav.pose().rotation().matrix()))),
-                         np.abs(p - nav.pose().translation()).max(), np.abs(v - nav.velocity()).max())
+        dR = gtsam.Rot3.Logmap(gtsam.Rot3(R.T @ nav.pose().rotation().matrix()))
+        worst_pred = max(worst_pred, np.linalg.norm(dR), np.abs(p - nav.pose().translation()).max(),
+                         np.abs(v - nav.velocity()).max())
         perm = [0, 1, 2, 6, 7, 8, 3, 4, 5]  # GTSAM's [rot, pos, vel] -> our [dphi, dv, dp]
         C = pim.preintMeasCov()[np.ix_(perm, perm)]
         worst_cov = max(worst_cov, np.abs(C - pre.cov[k]).max() / np.abs(pre.cov[k]).max())

@@ -13,21 +13,20 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from simdata import write_optimize_inputs
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.cli.main import cli
 from vio_cli.config import ConfigError, load_config
-from vio_cli.io.euroc import read_groundtruth_csv
 from vio_cli.data import Tracks
+from vio_cli.io.euroc import read_groundtruth_csv
+from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE
 from vio_cli.io.tracks import read_tracks
 from vio_cli.io.tum import read_tum
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
-
-from simdata import write_optimize_inputs
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 LAG_S = 3.0
 KEYFRAME_RATE_HZ = 2.5  # the scenario's (configs/simulation.yaml camera.keyframe_rate_hz)

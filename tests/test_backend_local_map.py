@@ -13,13 +13,13 @@ import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.factors import B, V, X, make_bias
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.graph import GraphBuilder, KeyframeState
 from vio_cli.backend.optimize import optimize
 from vio_cli.backend.solvers.isam2 import local_map_ordering
 from vio_cli.config import load_config
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 LOCAL_MAP = ["vision.max_track_gap=0", "vision.max_track_span=50"]
 LOCAL_MAP_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"

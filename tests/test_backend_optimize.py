@@ -6,26 +6,24 @@ measured values on 30 s runs (see each test)."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
-import re
-
+import gtsam
 import numpy as np
 import pytest
 
-import gtsam
-
 from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.errors import BackendError
 from vio_cli.backend.factors import make_bias
 from vio_cli.backend.graph import GraphBuilder, KeyframeState
-from vio_cli.backend.errors import BackendError
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 from vio_cli.backend.optimize import optimize
 from vio_cli.config import load_config
 from vio_cli.data import Tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
 LOCAL_MAP_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
 
@@ -158,7 +156,8 @@ def test_indeterminant_system_names_the_variable(run30):
     with pytest.raises(BackendError) as err:
         optimize(broken, OptimizeConfig())
     msg = str(err.value)
-    assert "\n" not in msg and re.match(r"keyframe 1[0-2] .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
+    assert "\n" not in msg
+    assert re.match(r"keyframe 1[0-2] .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
     # Cholesky detects it as GTSAM's IndeterminantLinearSystemException
     cfg = load_config(OptimizeConfig, None, ["isam2.factorization=CHOLESKY", "vision.linearization_mode=HESSIAN"])
     with pytest.raises(BackendError) as err:

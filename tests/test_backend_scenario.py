@@ -14,11 +14,10 @@ import gtsam
 import numpy as np
 
 from vio_cli.backend.initialisation import InitialState
+from vio_cli.data import CameraSensor, GroundTruth, ImuSamples, Tracks
+from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import preintegrate_intervals
-from vio_cli.data import CameraSensor, GroundTruth, ImuSamples
-from vio_cli.data import Tracks
-from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 
 GRAVITY = 9.81
 # camera z = body -y (outward on a left turn), camera x = body x

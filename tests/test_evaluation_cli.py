@@ -12,9 +12,9 @@ from click.testing import CliRunner
 from scipy.stats import chi2
 
 from vio_cli.cli.main import cli
+from vio_cli.data import GroundTruth
 from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.data import GroundTruth
 from vio_cli.io.euroc import format_groundtruth_csv
 from vio_cli.io.tum import format_tum
 
@@ -66,8 +66,9 @@ def test_known_case_outputs_values_and_plots(tmp_path):
     _optimize_folder(tmp_path / "run_a", gt, 0.1, 0.0005, ms)
     _optimize_folder(tmp_path / "run_b", gt, 0.2, 0.0, ms * 2)
     out = tmp_path / "eval"
-    res = CliRunner().invoke(cli, ["evaluate", str(tmp_path / "run_a"), str(tmp_path / "run_b"), str(tmp_path / "gt.csv"),
-                                   "-o", str(out), "--align", "none", "--labels", "fast,slow"])
+    res = CliRunner().invoke(cli, ["evaluate", str(tmp_path / "run_a"), str(tmp_path / "run_b"),
+                                   str(tmp_path / "gt.csv"), "-o", str(out), "--align", "none",
+                                   "--labels", "fast,slow"])
     assert res.exit_code == 0, res.output
     for name in ("metrics.json", "trajectory_top.png", "trajectory_side.png", "errors.png", "relative_error.png",
                  "nees.png", "update_time.png"):

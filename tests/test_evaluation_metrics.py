@@ -9,10 +9,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from vio_cli.config import load_config
 from vio_cli.data import PoseCovariances
-from vio_cli.evaluation import Estimate, EvaluateConfig, GroundTruthTrajectory, evaluate
-from vio_cli.evaluation import absolute_trajectory_error
+from vio_cli.evaluation import Estimate, EvaluateConfig, GroundTruthTrajectory, absolute_trajectory_error, evaluate
 from vio_cli.evaluation.config import AssociationConfig, NeesConfig, RelativeErrorConfig
 from vio_cli.evaluation.data import pose_trajectory
 from vio_cli.evaluation.nees import acceptance_band
@@ -142,7 +140,7 @@ def _monte_carlo(num_runs=50, k=80, seed=5):
     R = so3.exp(np.stack([0.1 * np.sin(t), 0.05 * t, 0.2 * t], axis=1))
     gt = GroundTruthTrajectory(pose_trajectory(t, p, R), "synthetic")
     runs = []
-    for n in range(num_runs):
+    for _ in range(num_runs):
         cov = _random_covariances(rng, k)
         eps = np.einsum("nij,nj->ni", np.linalg.cholesky(cov), rng.normal(size=(k, 6)))
         # the truth is the estimate retracted by eps (eq. 21): R_gt = R Exp(dphi), p_gt = p + R dp
@@ -153,7 +151,10 @@ def _monte_carlo(num_runs=50, k=80, seed=5):
 
 
 def _average_nees(gt, runs, cov_scale):
-    ests = [Estimate(traj, f"run{n}", "synthetic", covariances=PoseCovariances(np.round(t * 1e9).astype(np.int64), cov * cov_scale))
+    def ns(t_s):
+        return np.round(t_s * 1e9).astype(np.int64)
+
+    ests = [Estimate(traj, f"run{n}", "synthetic", covariances=PoseCovariances(ns(t), cov * cov_scale))
             for n, (traj, t, cov) in enumerate(runs)]
     cfg = EvaluateConfig(align="none", nees=NeesConfig(align="none"))
     return evaluate(ests, gt, cfg)["nees_average"]
@@ -177,7 +178,7 @@ def test_average_nees_is_in_the_band_for_consistent_covariances_and_out_when_sca
         assert ok[block]["fraction_in_band"] >= 0.9  # 95 % expected per keyframe
     over = _average_nees(gt, runs, 0.25)  # covariances 4x too small: overconfident, NEES x4
     under = _average_nees(gt, runs, 4.0)  # 4x too large: conservative, NEES / 4
-    for block, d in (("pose", 6), ("rotation", 3), ("position", 3)):
+    for block in ("pose", "rotation", "position"):
         assert over[block]["mean"] > over[block]["band"][1] and over[block]["fraction_above"] == 1.0
         assert under[block]["mean"] < under[block]["band"][0] and under[block]["fraction_below"] == 1.0
         assert over[block]["mean"] == pytest.approx(4 * ok[block]["mean"])
@@ -233,8 +234,8 @@ def test_partial_overlap_is_evaluated_and_said():
 
 def test_absolute_trajectory_error_accepts_the_project_trajectory_types(euroc_v1_02_imu):
     """The optimizer's tests call it with a Trajectory and the EuRoC GroundTruth."""
-    from vio_cli.io.dataset import open_dataset
     from vio_cli.data import Trajectory
+    from vio_cli.io.dataset import open_dataset
 
     gt = open_dataset(euroc_v1_02_imu).groundtruth()
     k = slice(0, None, 20)

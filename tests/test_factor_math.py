@@ -11,13 +11,13 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 import pytest
+from gtsam.utils.numerical_derivative import numericalDerivative11, numericalDerivative21, numericalDerivative22
 
+from vio_cli.data import ImuSamples, Preintegrated
 from vio_cli.geometry import so3
 from vio_cli.imu import factor_math as fm
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.data import Preintegrated
 from vio_cli.imu.preintegration import preintegrate_intervals
-from vio_cli.data import ImuSamples
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 DT = 0.005  # 200 Hz
@@ -197,18 +197,15 @@ def test_residual_is_zero_at_predicted_state():
 
 
 def _numerical_jacobians(pre, R_i, p_i, v_i, R_j, p_j, v_j, bg, ba, h=1e-5):
-    """Central differences of eq. 45 through the retractions of eq. 70."""
+    """Central differences of eq. 45 through the retractions of eq. 70 (gtsam's numerical derivative
+    of the residual as a function of the 24 lifted coordinates)."""
 
     def residual(x):
         dphi_i, dp_i, dv_i, dphi_j, dp_j, dv_j, dbg, dba = np.split(x, 8)
         return fm.imu_residual(pre, 0, R_i @ so3.exp(dphi_i), p_i + R_i @ dp_i, v_i + dv_i,
                                R_j @ so3.exp(dphi_j), p_j + R_j @ dp_j, v_j + dv_j, bg + dbg, ba + dba)
 
-    J = np.zeros((9, 24))
-    for c in range(24):
-        e = np.zeros(24)
-        e[c] = h
-        J[:, c] = (residual(e) - residual(-e)) / (2 * h)
+    J = numericalDerivative11(residual, np.zeros(24), h)
     return {"J_pose_i": J[:, 0:6], "J_vel_i": J[:, 6:9], "J_pose_j": J[:, 9:15], "J_vel_j": J[:, 15:18],
             "J_bias_gyro": J[:, 18:21], "J_bias_acc": J[:, 21:24]}
 
@@ -219,7 +216,7 @@ BLOCKS = ("J_pose_i", "J_vel_i", "J_pose_j", "J_vel_j", "J_bias_gyro", "J_bias_a
 def test_analytic_jacobians_match_numerical_differentiation():
     rng = np.random.default_rng(7)
     worst = dict.fromkeys(BLOCKS, 0.0)
-    for trial in range(8):
+    for _ in range(8):
         w, a, bg, ba = random_imu(rng)
         pre = make_preintegrated(w, a, bg, ba)
         # nonzero bias deltas and states well away from the measurement (|r_dR| ~ 0.2-0.8 rad),
@@ -337,18 +334,13 @@ def test_pose_jacobians_equal_those_through_gtsam_pose3_retract():
     R_i, p_i, v_i, R_j, p_j, v_j = random_states(rng, pre, bg_i, ba_i, perturbation=0.3)
     res = fm.imu_residual_jacobians(pre, 0, R_i, p_i, v_i, R_j, p_j, v_j, bg_i, ba_i)
     pose_i, pose_j = gtsam.Pose3(gtsam.Rot3(R_i), p_i), gtsam.Pose3(gtsam.Rot3(R_j), p_j)
-    h = 1e-5
 
     def r_of(pi_, pj_):
         return fm.imu_residual(pre, 0, pi_.rotation().matrix(), pi_.translation(), v_i,
                                pj_.rotation().matrix(), pj_.translation(), v_j, bg_i, ba_i)
 
-    J_i, J_j = np.zeros((9, 6)), np.zeros((9, 6))
-    for c in range(6):
-        e = np.zeros(6)
-        e[c] = h
-        J_i[:, c] = (r_of(pose_i.retract(e), pose_j) - r_of(pose_i.retract(-e), pose_j)) / (2 * h)
-        J_j[:, c] = (r_of(pose_i, pose_j.retract(e)) - r_of(pose_i, pose_j.retract(-e))) / (2 * h)
+    J_i = numericalDerivative21(r_of, pose_i, pose_j, 1e-5)
+    J_j = numericalDerivative22(r_of, pose_i, pose_j, 1e-5)
     assert np.linalg.norm(res.J_pose_i - J_i) / np.linalg.norm(J_i) < 1e-6
     assert np.linalg.norm(res.J_pose_j - J_j) / np.linalg.norm(J_j) < 1e-6
 

@@ -8,14 +8,13 @@ import cv2
 import numpy as np
 import pytest
 
-from vio_cli.config import load_config
-from vio_cli.geometry.camera import CameraModel
-from vio_cli.frontend.config import DetectionConfig, FrontendConfig, OutlierConfig
+from vio_cli.data import ImuSamples
+from vio_cli.frontend.config import DetectionConfig, OutlierConfig
 from vio_cli.frontend.detection import FeatureDetector, grid_cell_index
 from vio_cli.frontend.gyro import body_orientations, camera_rotations_between, static_gyro_bias
 from vio_cli.frontend.outliers import epipolar_line_distance, five_point_ransac, two_point_ransac
 from vio_cli.geometry import so3
-from vio_cli.data import ImuSamples
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.dataset import open_dataset
 
 REPO = Path(__file__).resolve().parents[1]

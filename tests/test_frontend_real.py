@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from vio_cli.config import load_config
-from vio_cli.geometry.camera import CameraModel
 from vio_cli.frontend.config import FrontendConfig
-from vio_cli.io.images import decode_image, iter_frames, list_frames
 from vio_cli.frontend.tracker import track_sequence
-from vio_cli.pipeline.track import track_dataset
+from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.dataset import open_dataset
+from vio_cli.io.images import decode_image, iter_frames, list_frames
+from vio_cli.pipeline.track import track_dataset
 
 
 def _image_shift(a: np.ndarray, b: np.ndarray) -> np.ndarray:

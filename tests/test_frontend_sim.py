@@ -18,8 +18,8 @@ from vio_cli.cli.main import cli
 from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig
 from vio_cli.pipeline.track import track_dataset
-from vio_cli.studies.frontend_groundtruth import ground_truth_errors, track_survival
 from vio_cli.simulation.dataset import load_simulated
+from vio_cli.studies.frontend_groundtruth import ground_truth_errors, track_survival
 
 # EuRoC cam0's lens (k1 = -0.28, k2 = 0.074 at f = 458 px), rescaled to the simulator's f = 315 px
 # so that the distortion in pixels is about the same: k1 (315/458)^2, k2 (315/458)^4
@@ -73,7 +73,8 @@ def test_gyro_prediction_keeps_tracks_alive_in_fast_rotation(rendered_fast_rotat
     print(f"\n[fast rotation 2 s, gyro up to {rate.max():.1f} rad/s] frames per track: with gyro mean "
           f"{life_gyro.mean():.1f} median {np.median(life_gyro):.0f}; without mean {life_plain.mean():.1f} "
           f"median {np.median(life_plain):.0f}; tracked per frame {gyro.stats.tracked[1:].mean():.0f} vs "
-          f"{plain.stats.tracked[1:].mean():.0f}; rejected {gyro.stats.rejected.sum()} vs {plain.stats.rejected.sum()}; "
+          f"{plain.stats.tracked[1:].mean():.0f}; "
+          f"rejected {gyro.stats.rejected.sum()} vs {plain.stats.rejected.sum()}; "
           f"keyframes {gyro.stats.is_keyframe.sum()} vs {plain.stats.is_keyframe.sum()}; error with gyro: median "
           f"{np.median(err_gyro):.3f} px, > 3 px {100 * np.mean(err_gyro > 3):.2f} %")
     assert rate.max() > 3.0

@@ -10,14 +10,13 @@ import numpy as np
 import pytest
 
 from vio_cli.config import ConfigError, load_config
+from vio_cli.data import GroundTruth, Tracks
 from vio_cli.geometry import so3
 from vio_cli.imu.config import ImuConfig, NoiseOverrides
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.io.errors import InputError
-from vio_cli.data import GroundTruth
 from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import find_mav0, format_groundtruth_csv, read_groundtruth_csv
-from vio_cli.data import Tracks
 from vio_cli.io.tracks import read_tracks, write_tracks
 from vio_cli.io.tum import read_tum, write_tum
 

@@ -42,3 +42,47 @@ def test_make_sequences_runs_each_sequence_then_reports(tmp_path):
     assert res.returncode == 0
     assert "vio optimize" not in res.stdout and "vio preintegrate" not in res.stdout
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+
+
+def _make_rules(**variables) -> dict[str, tuple[set[str], list[str]]]:
+    """target -> (prerequisites, recipe lines) from make's database (`make -pn`), variables given."""
+    res = _run(["make", "-pn", "help", *(f"{k}={v}" for k, v in variables.items())])
+    assert res.returncode == 0, res.stderr[-2000:]
+    rules, target = {}, None
+    for line in res.stdout.splitlines():
+        if line.startswith("\t") and target is not None:
+            rules[target][1].append(line.strip())
+            continue
+        if line.startswith("#"):  # make's notes on the rule above
+            continue
+        target = None
+        if ":" in line and not line.startswith(("#", " ")) and "=" not in line.split(":")[0]:
+            name, _, prereqs = line.partition(":")
+            if not prereqs.startswith("="):
+                target = name.strip()
+                rules[target] = (set(prereqs.split()), [])
+    return rules
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+@pytest.mark.parametrize("use_dataset_tracks", [False, True])
+def test_makefile_rules_follow_the_stage_graph(tmp_path, use_dataset_tracks):
+    """Each stage's rule makes the stage's target from exactly the files `vio run` plans as its inputs
+    (an earlier stage's outputs as that stage's target), with `vio <stage>`."""
+    from vio_cli.config import load_config
+    from vio_cli.pipeline.config import PipelineConfig
+    from vio_cli.pipeline.graph import STAGES
+    from vio_cli.pipeline.runner import plan_stages
+
+    sample, out = REPO / "sample_data", tmp_path / "out"
+    cfg = load_config(PipelineConfig, REPO / "configs" / "pipeline.yaml")
+    planned = plan_stages(sample, out, cfg, REPO / "configs", use_dataset_tracks=use_dataset_tracks)
+    rules = _make_rules(OUT=out, DATASET=sample, CONFIGS=REPO / "configs",
+                        USE_DATASET_TRACKS=int(use_dataset_tracks), INIT="groundtruth")
+    target_of = {str(out / name): str(out / s.target) for s in STAGES for name in s.writes}
+    assert [s.name for s in planned] == (["preintegrate", "optimize", "evaluate"] if use_dataset_tracks
+                                         else ["track", "preintegrate", "optimize", "evaluate"])
+    for stage in planned:
+        prereqs, recipe = rules[str(stage.outputs[0])]
+        assert prereqs == {target_of.get(str(p), str(p)) for p in stage.inputs}, stage.name
+        assert len(recipe) == 1 and f" {stage.name} " in recipe[0], stage.name

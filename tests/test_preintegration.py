@@ -6,15 +6,20 @@ import gtsam
 import numpy as np
 import pytest
 
+from vio_cli.data import ImuSamples
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import correct_for_bias
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.imu.preintegration import (consecutive_intervals, interval_steps, keyframe_times_at_rate,
-                                        preintegrate_intervals, preintegrate_sequences)
-from vio_cli.pipeline.preintegrate import groundtruth_biases
-from vio_cli.io.errors import InputError
-from vio_cli.data import ImuSamples
+from vio_cli.imu.preintegration import (
+    consecutive_intervals,
+    interval_steps,
+    keyframe_times_at_rate,
+    preintegrate_intervals,
+    preintegrate_sequences,
+)
 from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
+from vio_cli.pipeline.preintegrate import groundtruth_biases
 
 G = 9.81
 GRAVITY = np.array([0.0, 0.0, -G])

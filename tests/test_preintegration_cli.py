@@ -10,12 +10,10 @@ import pytest
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
-from vio_cli.config import load_config
-from vio_cli.imu.config import ImuConfig
+from vio_cli.io.dataset import open_dataset
+from vio_cli.io.errors import InputError
 from vio_cli.io.preintegrated import FORMAT, load_preintegrated
 from vio_cli.io.tracks import read_keyframe_times
-from vio_cli.io.errors import InputError
-from vio_cli.io.dataset import open_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -12,11 +12,11 @@ from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
+from vio_cli.data import interpolate_groundtruth
 from vio_cli.geometry import so3
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.data import interpolate_groundtruth
 from vio_cli.simulation.dataset import simulate_dataset
 from vio_cli.simulation.trajectory import build_trajectory
 
@@ -143,11 +143,13 @@ def test_written_files_match_the_dataset_in_memory(short_dataset):
 def test_seed_reproducible_bit_for_bit_and_runs(tmp_path):
     runner = CliRunner()
     for name in ("a", "b"):
-        assert runner.invoke(cli, ["simulate", "-o", str(tmp_path / name), "--duration", "4", "--seed", "3"]).exit_code == 0
+        res = runner.invoke(cli, ["simulate", "-o", str(tmp_path / name), "--duration", "4", "--seed", "3"])
+        assert res.exit_code == 0
     files = ["mav0/imu0/data.csv", "mav0/state_groundtruth_estimate0/data.csv", "tracks.csv", "landmarks.csv",
              "mav0/cam0/data.csv", "mav0/cam0/sensor.yaml"]
     assert all(sha(tmp_path / "a" / f) == sha(tmp_path / "b" / f) for f in files)
-    result = runner.invoke(cli, ["simulate", "-o", str(tmp_path / "mc"), "--duration", "4", "--seed", "3", "--runs", "2"])
+    result = runner.invoke(cli, ["simulate", "-o", str(tmp_path / "mc"), "--duration", "4", "--seed", "3",
+                                 "--runs", "2"])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in (tmp_path / "mc").iterdir()) == ["run_000", "run_001"]
     # run_000 uses seed 3 (identical), run_001 seed 4 (a different noise realisation, the same map)
@@ -270,7 +272,8 @@ def test_tracks_are_the_reprojected_landmarks_plus_pixel_noise(short_dataset):
 
 def test_tracks_without_pixel_noise_reproject_exactly(tmp_path):
     out = tmp_path / "clean"
-    result = CliRunner().invoke(cli, ["simulate", "-o", str(out), "--duration", "10", "--set", "camera.pixel_noise=false"])
+    result = CliRunner().invoke(cli, ["simulate", "-o", str(out), "--duration", "10",
+                                      "--set", "camera.pixel_noise=false"])
     assert result.exit_code == 0, result.output
     res, depth, _, _ = reprojection_residuals(out)
     assert np.sqrt(np.mean(res ** 2)) < 2e-3  # ground truth at 200 Hz interpolated to the keyframes; 6-digit csv

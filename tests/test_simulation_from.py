@@ -8,10 +8,10 @@ import pytest
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
+from vio_cli.data import interpolate_groundtruth
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tracks import read_tracks
 from vio_cli.simulation.config import EUROC_CAM0_T_BS
-from vio_cli.data import interpolate_groundtruth
 
 
 def test_real_imu_and_groundtruth_kept_and_tracks_synthesised_along_the_true_trajectory(tmp_path, euroc_v1_02_imu):

@@ -9,11 +9,11 @@ import numpy as np
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
+from vio_cli.data import interpolate_groundtruth
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import predict_state
-from vio_cli.io.preintegrated import load_preintegrated
 from vio_cli.io.dataset import open_dataset
-from vio_cli.data import interpolate_groundtruth
+from vio_cli.io.preintegrated import load_preintegrated
 
 
 def _simulate_and_preintegrate(tmp: Path, name: str, extra: list[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -65,7 +65,7 @@ def test_every_pixel_shows_the_wall_point_the_ground_truth_helpers_give(rendered
 def test_landmarks_project_where_the_tracks_say(rendered):
     ds, _ = rendered
     tracks = ds.tracks
-    for k, frame in enumerate(ds.keyframe_index):
+    for frame in ds.keyframe_index:
         sel = tracks.t_ns == ds.frame_t_ns[frame]
         uv_undist, _ = project_points(ds, ds.camera_pose(frame), ds.landmarks[tracks.feature_id[sel]], distorted=False)
         np.testing.assert_allclose(uv_undist, tracks.uv[sel], atol=1e-9)  # noise-free tracks

@@ -88,7 +88,7 @@ def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
     if unknown:
         raise ConfigError(source, f"unknown key '{prefix}{unknown[0]}' (known: {', '.join(sorted(fields))})")
     kwargs = {}
-    for name, f in fields.items():
+    for name in fields:
         if name in data:
             kwargs[name] = _coerce(data[name], hints[name], prefix + name, source)
     try:

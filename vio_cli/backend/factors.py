@@ -25,7 +25,8 @@ from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import interval_steps
 
 __all__ = ["X", "V", "B", "imu_custom_factor", "gtsam_imu_factor", "gtsam_preintegration",
-           "gtsam_preintegration_params", "bias_random_walk_factor", "prior_factors", "SmartFactorMaker", "make_bias", "bias_vectors"]
+           "gtsam_preintegration_params", "bias_random_walk_factor", "prior_factors", "SmartFactorMaker", "make_bias",
+           "bias_vectors"]
 
 
 def make_bias(bias_gyro, bias_acc) -> gtsam.imuBias.ConstantBias:

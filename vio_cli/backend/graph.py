@@ -15,9 +15,20 @@ import gtsam
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.factors import (B, V, X, SmartFactorMaker, bias_random_walk_factor, bias_vectors,
-                                     gtsam_imu_factor, gtsam_preintegration, gtsam_preintegration_params,
-                                     imu_custom_factor, make_bias, prior_factors)
+from vio_cli.backend.factors import (
+    B,
+    SmartFactorMaker,
+    V,
+    X,
+    bias_random_walk_factor,
+    bias_vectors,
+    gtsam_imu_factor,
+    gtsam_preintegration,
+    gtsam_preintegration_params,
+    imu_custom_factor,
+    make_bias,
+    prior_factors,
+)
 from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe
 from vio_cli.imu.factor_math import predict_state
 from vio_cli.io.errors import InputError
@@ -105,7 +116,8 @@ class GraphBuilder:
         factors = []
         if i == 0:
             s = self.problem.initial
-            pose, vel, bias = gtsam.Pose3(gtsam.Rot3(s.R), s.p), np.asarray(s.v, float), make_bias(s.bias_gyro, s.bias_acc)
+            pose, vel = gtsam.Pose3(gtsam.Rot3(s.R), s.p), np.asarray(s.v, float)
+            bias = make_bias(s.bias_gyro, s.bias_acc)
             factors += prior_factors(pose, vel, bias, self.cfg.prior, 0)
         else:
             f, pose, vel = self._imu_factor_and_prediction(i, latest)

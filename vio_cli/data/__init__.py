@@ -13,5 +13,6 @@ from vio_cli.data.sensors import CameraFrames, CameraSensor, Frame, ImuSamples, 
 from vio_cli.data.tracks import FrontendStats, Tracks
 from vio_cli.data.trajectory import Trajectory
 
-__all__ = ["CameraFrames", "CameraSensor", "Dataset", "Frame", "FrontendStats", "GroundTruth", "ImuSamples", "ImuSensor", "OptimizeResult",
-           "PoseCovariances", "Preintegrated", "Tracks", "Trajectory", "UpdateTimes", "interpolate_groundtruth"]
+__all__ = ["CameraFrames", "CameraSensor", "Dataset", "Frame", "FrontendStats", "GroundTruth", "ImuSamples",
+           "ImuSensor", "OptimizeResult", "PoseCovariances", "Preintegrated", "Tracks", "Trajectory", "UpdateTimes",
+           "interpolate_groundtruth"]

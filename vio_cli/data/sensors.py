@@ -44,13 +44,16 @@ class ImuSensor:
     T_BS: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
+DISTORTION_MODELS = ("radial-tangential", "equidistant", "none")
+
+
 @dataclass(frozen=True)
 class CameraSensor:
     """Camera calibration: pinhole intrinsics, distortion, extrinsics T_BS, resolution."""
 
     resolution: tuple[int, int]  # width, height
     intrinsics: tuple[float, float, float, float]  # fu, fv, cu, cv
-    distortion_model: str  # "radial-tangential" | "equidistant" | "none"
+    distortion_model: str  # one of DISTORTION_MODELS
     distortion_coefficients: tuple[float, ...]
     T_BS: np.ndarray
     rate_hz: float

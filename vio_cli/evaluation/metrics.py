@@ -109,7 +109,8 @@ def _evaluate_one(est: Estimate, label: str, gt: GroundTruthTrajectory, lengths:
     # A global posyaw (or none) leaves the result as on the raw estimate (the start alignment absorbs
     # yaw and translation); a global se3/sim3 also removes a tilt (and scale) between the world
     # frames, which is what choosing se3/sim3 says about the estimate.
-    segs = relative_errors(aligned.positions_xyz, rotations(aligned), pair.gt.positions_xyz, rotations(pair.gt), lengths,
+    segs = relative_errors(aligned.positions_xyz, rotations(aligned), pair.gt.positions_xyz, rotations(pair.gt),
+                           lengths,
                            options.relative_error.max_length_deviation, options.relative_error.align)
     cons = _consistency(est, pair, alignment, options)
     m = {
@@ -214,6 +215,7 @@ def evaluate_estimates(estimates: list[Estimate], groundtruth: GroundTruthTrajec
                       nees_average=avg if avg is not None and "values" in avg else None)
 
 
-def evaluate(estimates: list[Estimate], groundtruth: GroundTruthTrajectory, options: EvaluateConfig | None = None) -> dict:
+def evaluate(estimates: list[Estimate], groundtruth: GroundTruthTrajectory,
+             options: EvaluateConfig | None = None) -> dict:
     """The metrics (the content of metrics.json) of `estimates` against `groundtruth`."""
     return evaluate_estimates(estimates, groundtruth, options).metrics

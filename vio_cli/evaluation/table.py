@@ -21,7 +21,8 @@ def summary_tables(metrics: dict) -> list[Table]:
                      _f(m["ate_trans_mean_m"], ".4f"), _f(m["ate_trans_max_m"], ".4f"), _f(m["ate_rot_rmse_deg"]),
                      _f(m["rpe"]["trans_rmse_m"], ".4f"), _f(m["rpe"]["rot_rmse_deg"]))
     first = next(iter(estimates.values()))
-    main.caption = (f"ground truth {metrics['groundtruth']}; RPE over {first['rpe']['delta']:g} {first['rpe']['unit']}; "
+    main.caption = (f"ground truth {metrics['groundtruth']}; "
+                    f"RPE over {first['rpe']['delta']:g} {first['rpe']['unit']}; "
                     f"association {first['association']['method']} within {first['association']['max_diff_s']:g} s")
     tables = [main]
 

@@ -25,7 +25,6 @@ if TYPE_CHECKING:
     from vio_cli.data import CameraSensor
 
 NEWTON_STEPS = 20
-DISTORTION_MODELS = ("radial-tangential", "equidistant", "none")
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -82,7 +81,7 @@ class CameraModel:
     """Pinhole intrinsics K plus a distortion model, for one image resolution."""
 
     K: np.ndarray  # 3x3
-    distortion_model: str  # one of DISTORTION_MODELS
+    distortion_model: str  # one of vio_cli.data.sensors.DISTORTION_MODELS
     distortion: np.ndarray  # (4,) k1 k2 p1 p2 (radial-tangential) or k1 k2 k3 k4 (equidistant)
     resolution: tuple[int, int]  # width, height
 

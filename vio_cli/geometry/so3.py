@@ -14,7 +14,6 @@ import functools
 import numpy as np
 
 
-
 @functools.cache
 def _kernels():
     """The compiled kernels (vio_cli.geometry.kernels), imported when first needed: numba is heavy."""

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vio_cli.geometry import so3
 from vio_cli.data import Preintegrated
+from vio_cli.geometry import so3
 
 
 @dataclass(frozen=True)

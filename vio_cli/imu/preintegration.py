@@ -52,7 +52,6 @@ from vio_cli.geometry.kernels import exp_and_right_jacobian, mat3_mul, mat3_mult
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.errors import InputError
 
-
 # ---------------------------------------------------------------------------------------------
 # compiled kernel: one implementation of eq. 31-37, 59-63 and the Jacobians after eq. 69, for
 # any number of intervals laid out as ragged sequences of held samples.

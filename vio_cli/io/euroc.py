@@ -12,14 +12,13 @@ sensor's pose in the body frame (maps sensor coordinates to body coordinates).
 
 from __future__ import annotations
 
-import functools
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from vio_cli.data import CameraFrames, CameraSensor, GroundTruth, ImuSamples, ImuSensor
-from vio_cli.geometry.camera import DISTORTION_MODELS
+from vio_cli.data.sensors import DISTORTION_MODELS
 from vio_cli.geometry.rigid import rigid_transform_problem
 from vio_cli.io.atomic import atomic_output, atomic_write_text
 from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
@@ -92,6 +91,7 @@ class EurocDataset:
         self.root = Path(root)
         self.layout = AslLayout(find_mav0(root))
         self.cameras = tuple(sorted(p.name for p in self.layout.mav0.glob("cam*") if p.is_dir())) or ("cam0",)
+        self._parts: dict = {}
 
     def __repr__(self) -> str:
         return f"EurocDataset({str(self.root)!r})"
@@ -102,28 +102,30 @@ class EurocDataset:
                  "groundtruth": self.layout.groundtruth_csv}
         return paths[part]
 
-    @functools.cache
+    def _read(self, key, read):
+        """read() the first time `key` is asked for, the same object after that."""
+        if key not in self._parts:
+            self._parts[key] = read()
+        return self._parts[key]
+
     def imu(self) -> ImuSamples:
-        return read_imu_csv(self.layout.imu_csv)
+        return self._read("imu", lambda: read_imu_csv(self.layout.imu_csv))
 
-    @functools.cache
     def imu_sensor(self) -> ImuSensor:
-        return read_imu_sensor_yaml(self.layout.imu_sensor)
+        return self._read("imu_sensor", lambda: read_imu_sensor_yaml(self.layout.imu_sensor))
 
-    @functools.cache
     def camera_sensor(self, camera: str = "cam0") -> CameraSensor:
-        return read_camera_sensor_yaml(self.layout.camera_sensor(camera))
+        return self._read(("camera_sensor", camera), lambda: read_camera_sensor_yaml(self.layout.camera_sensor(camera)))
 
-    @functools.cache
     def camera_frames(self, camera: str = "cam0") -> CameraFrames:
-        return read_camera_csv(self.layout.camera_csv(camera), self.layout.camera_images(camera))
+        return self._read(("camera_frames", camera),
+                          lambda: read_camera_csv(self.layout.camera_csv(camera), self.layout.camera_images(camera)))
 
     def has_groundtruth(self) -> bool:
         return self.layout.groundtruth_csv.is_file()
 
-    @functools.cache
     def groundtruth(self) -> GroundTruth:
-        return read_groundtruth_csv(self.layout.groundtruth_csv)
+        return self._read("groundtruth", lambda: read_groundtruth_csv(self.layout.groundtruth_csv))
 
 
 # ------------------------------------------------------------------------------------------- reading

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.optimize import optimize
 from vio_cli.backend.initialisation import groundtruth_state, static_state
+from vio_cli.backend.optimize import optimize
 from vio_cli.backend.problem import BackendProblem, keyframe_times
 from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise

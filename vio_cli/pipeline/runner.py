@@ -22,8 +22,17 @@ from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.metrics import read_metrics_json
 from vio_cli.pipeline.config import PipelineConfig
-from vio_cli.pipeline.graph import (EVALUATE, EVALUATION_DIR, OPTIMIZE, PREINTEGRATE, STAGE_NAMES, TRACK, TRACKS_FILE,
-                                    StageSpec, dataset_parts)
+from vio_cli.pipeline.graph import (
+    EVALUATE,
+    EVALUATION_DIR,
+    OPTIMIZE,
+    PREINTEGRATE,
+    STAGE_NAMES,
+    TRACK,
+    TRACKS_FILE,
+    StageSpec,
+    dataset_parts,
+)
 from vio_cli.pipeline.hooks import SILENT, Hooks
 
 STAMP_DIR = ".vio-run"

@@ -61,7 +61,8 @@ class TrackRun:
         s = self.result.stats
         lengths = self.result.track_lengths()
         return (f"{len(s)} frames, {int(s.is_keyframe.sum())} keyframes, {len(lengths)} tracks "
-                f"(median {np.median(lengths):g} keyframes long), {len(self.result.tracks)} rows -> {self.tracks_path}; "
+                f"(median {np.median(lengths):g} keyframes long), {len(self.result.tracks)} rows "
+                f"-> {self.tracks_path}; "
                 f"{s.time_ms.mean():.2f} ms/frame processing + {s.decode_ms.mean():.2f} ms decoding; "
                 f"stats -> {self.stats_path}" + (f"; {len(self.warnings)} warnings" if self.warnings else ""))
 

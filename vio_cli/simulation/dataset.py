@@ -34,9 +34,16 @@ from vio_cli.io.euroc import is_asl_folder, write_asl_folder
 from vio_cli.io.tracks import format_tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.imu_model import ImuStreams, simulate_imu
-from vio_cli.simulation.scenario import (Timeline, camera_clock, make_timeline, require_enough_visible,
-                                         require_inside_room, room_and_landmarks, select_observations,
-                                         visible_landmarks)
+from vio_cli.simulation.scenario import (
+    Timeline,
+    camera_clock,
+    make_timeline,
+    require_enough_visible,
+    require_inside_room,
+    room_and_landmarks,
+    select_observations,
+    visible_landmarks,
+)
 from vio_cli.simulation.scene import MountedCamera, Room, camera_sensor_from_config, make_landmarks
 from vio_cli.simulation.trajectory import build_trajectory
 
@@ -103,7 +110,8 @@ def simulate_dataset(config: SimulationConfig, seed: int = 0, progress: Progress
     start = config.start_time_ns
     timeline: Timeline = make_timeline(config, start, start + int(round(traj.duration_s * 1e9)))
     if len(timeline.keyframe_index) < 2:
-        raise ValueError("trajectory.max_duration_s", f"leaves fewer than 2 keyframes (duration {traj.duration_s:.3f} s)")
+        raise ValueError("trajectory.max_duration_s",
+                         f"leaves fewer than 2 keyframes (duration {traj.duration_s:.3f} s)")
     imu_streams, pixel_rng, select_rng = _streams(seed)
     if progress:
         progress("imu", 0, 2)

@@ -20,8 +20,9 @@ def camera_sensor_from_config(cam: CameraSimConfig, T_BC: tuple[float, ...] | No
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = M[:3, :3], M[:3, 3]
     return CameraSensor(resolution=(int(cam.resolution[0]), int(cam.resolution[1])), intrinsics=cam.intrinsics,
-                        distortion_model="radial-tangential", distortion_coefficients=tuple(float(x) for x in cam.distortion),
-                        T_BS=T, rate_hz=float(cam.rate_hz))
+                        distortion_model="radial-tangential",
+                        distortion_coefficients=tuple(float(x) for x in cam.distortion), T_BS=T,
+                        rate_hz=float(cam.rate_hz))
 
 
 @dataclass(frozen=True)

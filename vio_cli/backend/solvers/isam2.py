@@ -60,11 +60,7 @@ class Isam2Solver(Solver):
         for _ in range(self.cfg.isam2.extra_iterations):
             self.isam.update()
         t1 = time.perf_counter()
-        # the estimate of keyframe i only: calculateEstimate() of everything back-substitutes the
-        # whole trajectory and would make each step O(N)
-        self._latest = KeyframeState(self.isam.calculateEstimatePose3(X(i)),
-                                     np.asarray(self.isam.calculateEstimateVector(V(i))),
-                                     self.isam.calculateEstimateConstantBias(B(i)))
+        self._latest = self._estimate(i)
         t2 = time.perf_counter()
         self.newest = i
         self.estimate_ms.append((t2 - t1) * 1e3)
@@ -74,10 +70,14 @@ class Isam2Solver(Solver):
         return KeyframeAdded(result.getNewFactorsIndices(), SolveStep((t2 - t0) * 1e3, self.num_factors))
 
     def estimate(self, i: int) -> KeyframeState:
-        if i == self.newest:
-            return self._latest
-        return KeyframeState(self.isam.calculateEstimatePose3(X(i)), np.asarray(self.isam.calculateEstimateVector(V(i))),
-                             self.isam.calculateEstimateConstantBias(B(i)))
+        return self._latest if i == self.newest else self._estimate(i)
+
+    def _estimate(self, i: int) -> KeyframeState:
+        """The estimate of keyframe i only: calculateEstimate() of everything back-substitutes the
+        whole trajectory and would make each step O(N)."""
+        isam = self.isam
+        return KeyframeState(isam.calculateEstimatePose3(X(i)), np.asarray(isam.calculateEstimateVector(V(i))),
+                             isam.calculateEstimateConstantBias(B(i)))
 
     def marginal(self, key: int) -> np.ndarray:
         return self.isam.marginalCovariance(key)

@@ -29,7 +29,7 @@ def command(results_dirs, lengths, out_prefix):
     try:
         lengths_m = [float(x) for x in lengths.split(",") if x.strip()]
     except ValueError:
-        raise click.BadParameter(f"expected comma-separated numbers, got {lengths!r}", param_hint="--lengths")
+        raise click.BadParameter(f"expected comma-separated numbers, got {lengths!r}", param_hint="--lengths") from None
     if not all(math.isfinite(L) and L > 0 for L in lengths_m):
         raise click.BadParameter(f"segment lengths must be positive metres, got {lengths!r}", param_hint="--lengths")
     prefix = Path(out_prefix) if out_prefix else Path(results_dirs[0]) / "report"

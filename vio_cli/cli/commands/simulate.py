@@ -15,6 +15,19 @@ from vio_cli.simulation.config import SimulationConfig
 _STAGES = {"imu": "simulating IMU, ground truth, tracks", "render": "rendering frames"}
 
 
+def _stage_progress(bars: ProgressBars, name: str):
+    """The simulator's progress(stage, done, total) of dataset `name` as bars (with the render rate)."""
+    started: dict[str, float] = {}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        t0 = started.setdefault(stage, time.perf_counter())
+        elapsed = time.perf_counter() - t0
+        rate = f"{done / elapsed:.1f} frames/s" if stage == "render" and elapsed > 0 and done else ""
+        bars.progress(f"{name}: {_STAGES.get(stage, stage)}", done, total, rate)
+
+    return progress
+
+
 @click.command("simulate")
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output ASL folder (with --runs: the folder holding run_000/, run_001/, ...).")
@@ -51,14 +64,7 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
         for k, (target, run_seed) in enumerate(targets):
             if runs > 1:
                 bars.progress("runs", k, len(targets))
-            started: dict[str, float] = {}
-
-            def progress(stage: str, done: int, total: int) -> None:
-                t0 = started.setdefault(stage, time.perf_counter())
-                elapsed = time.perf_counter() - t0
-                rate = f"{done / elapsed:.1f} frames/s" if stage == "render" and elapsed > 0 and done else ""
-                bars.progress(f"{target.name}: {_STAGES.get(stage, stage)}", done, total, rate)
-
+            progress = _stage_progress(bars, target.name)
             try:
                 if source is None:
                     ds = simulate_dataset(config, run_seed, progress=progress)
