@@ -10,6 +10,7 @@ from pathlib import Path
 
 import gtsam
 import numpy as np
+import pytest
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.factors import B, V, X, make_bias
@@ -66,6 +67,7 @@ def test_local_map_ordering_puts_old_keyframes_first():
     assert local_map_ordering(3, 50).size() == 12  # keyframes 0..3 at the start
 
 
+@pytest.mark.slow
 def test_reelimination_stays_flat_along_the_circle():
     """Paper scenario, seed 0 (293 keyframes, 6 laps), configs/optimize_local_map.yaml. Measured,
     median variables re-eliminated per update in keyframes 50-100 / the last 50: 84 / 86 (without

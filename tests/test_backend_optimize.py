@@ -72,6 +72,7 @@ def test_isam2_accuracy_on_short_paper_scenario(run30):
     assert np.all(np.abs(err_body) < 3 * np.sqrt(np.diag(res.pose_cov[-1])[3:]) + 1e-3)
 
 
+@pytest.mark.slow
 def test_isam2_within_ten_percent_of_batch(run30):
     problem, ds, res = run30
     batch = optimize(problem, OptimizeConfig(solver="batch"))
@@ -169,6 +170,7 @@ def test_indeterminant_system_names_the_variable(run30):
     assert re.search(r"near the (pose|velocity) of keyframe 1[0-2] \(t = \d+ ns\)$", msg), msg
 
 
+@pytest.mark.slow
 def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     """EuRoC V1_02's real IMU and ground truth, tracks synthesised along it (vio simulate --from).
     Measured (seed 0): defaults (odometry) ATE 0.051 m (seeds 1, 2: 0.047, 0.055); with the local map

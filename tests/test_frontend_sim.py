@@ -97,6 +97,7 @@ def _ate_posyaw(cli_runner, dataset: Path, tracks: Path, out: Path) -> float:
     return float(estimate["ate_trans_rmse_m"])
 
 
+@pytest.mark.slow
 def test_end_to_end_ate_close_to_simulated_tracks(rendered_circle, tmp_path):
     runner = CliRunner()
     ours = tmp_path / "ours"

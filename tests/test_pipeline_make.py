@@ -16,6 +16,7 @@ def _run(args, **kw):
     return subprocess.run(args, capture_output=True, text=True, cwd=REPO, **kw)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
 def test_make_sequences_runs_each_sequence_then_reports(tmp_path):
     root, results = tmp_path / "root", tmp_path / "results"

@@ -63,6 +63,7 @@ def test_second_run_does_no_work_and_says_so(sample_run):
     assert after == before
 
 
+@pytest.mark.slow
 def test_broken_noise_model_is_caught_by_the_bound(tmp_path):
     """An accelerometer noise density 100x too small (a units slip) makes the IMU factors overconfident.
 
@@ -88,6 +89,7 @@ def _temp_leftovers(folder: Path) -> list[Path]:
     return [p for p in folder.rglob(".*") if p.is_file() and p.parent.name != ".vio-run"]
 
 
+@pytest.mark.slow
 def test_interrupted_run_leaves_no_partial_file_and_resumes(sample_run, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "vio_cli.cli", "run", str(SAMPLE), "-o", str(out), "--config",

@@ -293,12 +293,12 @@ def test_interpolated_groundtruth_pose_matches_the_analytic_trajectory():
 # ---------------------------------------------------------------------------------- feature selection
 
 def test_farthest_first_fills_the_emptiest_image_regions():
-    from vio_cli.simulation.scenario import _farthest_first
+    from vio_cli.simulation.scenario import farthest_first
 
     candidates = np.stack([np.arange(11.0), np.zeros(11)], axis=1)  # a row of pixels u = 0..10
-    np.testing.assert_array_equal(_farthest_first(candidates, np.array([[0.0, 0.0]]), 3), [10, 5, 2])
+    np.testing.assert_array_equal(farthest_first(candidates, np.array([[0.0, 0.0]]), 3), [10, 5, 2])
     # nothing tracked yet: the first candidate (the caller shuffles them), then the farthest from it
-    np.testing.assert_array_equal(_farthest_first(candidates, np.zeros((0, 2)), 2), [0, 10])
+    np.testing.assert_array_equal(farthest_first(candidates, np.zeros((0, 2)), 2), [0, 10])
 
 
 def test_spread_selection_gives_longer_tracks_than_random():

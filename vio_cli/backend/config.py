@@ -94,25 +94,24 @@ class VisionConfig:
 @dataclass(frozen=True)
 class Isam2Config:
     # relinearise a variable when its update exceeds this, checked every relinearize_skip updates:
-    # checking every update relinearises ~150 variables per step on the paper's scenario (the whole
-    # trajectory keeps moving slightly), 8 ms -> 1 ms per update at skip 10 for +2 % RMSE
+    # checking at every update relinearises much of the trajectory each step (all of it keeps moving
+    # slightly), for a few per cent of accuracy (benchmarks/bench_optimize.py)
     relinearize_threshold: float = 0.01
     relinearize_skip: int = 10
     # further isam.update() calls without new factors after each keyframe (the paper used ten
     # iterations in total in Sec. VIII-B)
     extra_iterations: int = 0
-    # QR: with the real EuRoC IMU (tiny noise densities, gyro bias walk 2e-5) the information
-    # spans ~1e13 and Cholesky (which squares the condition number) reports an indeterminate system
-    # on V1_02 -- even IMU-only; QR does not. CHOLESKY with HESSIAN vision factors is an option
-    # for well-conditioned (simulated) problems.
+    # QR: with a real IMU's tiny noise densities and bias walks the information spans many orders of
+    # magnitude, and Cholesky (which squares the condition number) finds an indeterminate system
+    # where QR does not. CHOLESKY with HESSIAN vision factors is an option for well-conditioned
+    # (simulated) problems.
     factorization: Literal["CHOLESKY", "QR"] = "QR"
     # back-substitution stops at cliques whose solution changed less than this (Gauss-Newton
     # wildfire): without it, reading the newest state re-solves the whole trajectory each step
     wildfire_threshold: float = 0.01
-    # only check the top of the Bayes tree for variables to relinearise. It bounds the updates that
-    # check (every relinearize_skip-th; paper scenario seed 0, their median from updates 50-100 to
-    # the last 50: 48 -> 228 ms with the full check, 51 -> 63 ms partial, same accuracy) but the
-    # other updates then grow (median 1.8 -> 3.2 ms against 1.8 -> 2.5 ms: benchmarks/bench_optimize.py)
+    # only check the top of the Bayes tree for variables to relinearise: it bounds the updates that
+    # check (every relinearize_skip-th) at the same accuracy, but the other updates then grow along
+    # the trajectory (benchmarks/bench_optimize.py measures both)
     partial_relinearization_check: bool = False
 
     def validate(self) -> None:
@@ -210,7 +209,7 @@ class OptimizeConfig:
             raise ValueError("vision.growth", "solver fixed-lag needs vision.growth = replace "
                                               "(IncrementalFixedLagSmoother cannot announce affected keys)")
         if self.solver == "fixed-lag" and self.vision.max_track_span > 0:
-            # a local map re-links factors to keyframes the window has marginalised already; measured:
-            # the window loses its vision information and drifts (3.2 m over 30 s)
+            # a local map re-links factors to keyframes the window has marginalised already: the window
+            # loses its vision information and drifts
             raise ValueError("vision.max_track_span", "must be 0 with solver fixed-lag (a local map needs "
                                                       "the whole trajectory: use isam2)")

@@ -9,7 +9,7 @@ from evo.core.trajectory import PoseTrajectory3D
 from vio_cli.evaluation.alignment import fit_alignment
 from vio_cli.evaluation.association import associate
 from vio_cli.evaluation.data import as_pose_trajectory
-from vio_cli.evaluation.statistics import summary
+from vio_cli.evaluation.statistics import sample_statistics
 from vio_cli.geometry import so3
 
 
@@ -29,7 +29,7 @@ def ate_errors(est_aligned: PoseTrajectory3D, gt: PoseTrajectory3D) -> tuple[np.
 
 def ate_summary(trans: np.ndarray, rot: np.ndarray) -> dict:
     """The ATE statistics of per-pose translation (m) and rotation (deg) errors."""
-    t, r = summary(trans), summary(rot)
+    t, r = sample_statistics(trans), sample_statistics(rot)
     out = {f"trans_{k}_m": t[k] for k in ("rmse", "mean", "median", "max", "std")}
     out.update({f"rot_{k}_deg": r[k] for k in ("rmse", "mean", "median", "max")})
     return out

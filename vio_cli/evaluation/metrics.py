@@ -19,7 +19,7 @@ from vio_cli.evaluation.nees import BLOCKS, acceptance_band, average_nees, dof, 
 from vio_cli.evaluation.relative import relative_error_summary, relative_errors, segment_lengths
 from vio_cli.evaluation.rpe import rpe_metrics
 from vio_cli.evaluation.states import state_errors, timing_metrics
-from vio_cli.evaluation.statistics import summary
+from vio_cli.evaluation.statistics import sample_statistics
 from vio_cli.io.metrics import SCHEMA
 
 # covariance rows and trajectory poses of one `vio optimize` run carry the same keyframe stamps
@@ -94,7 +94,7 @@ def _nees_metrics(values: dict, num_runs: int, tail: float) -> dict:
     for block in BLOCKS:
         lo, hi = acceptance_band(dof(block), num_runs, tail)
         x = values[block]
-        stats = summary(x)
+        stats = sample_statistics(x)
         stats.update({"dof": dof(block), "band": [lo, hi], "fraction_in_band": float(np.mean((x >= lo) & (x <= hi))),
                       "fraction_above": float(np.mean(x > hi)), "fraction_below": float(np.mean(x < lo))})
         out[block] = stats

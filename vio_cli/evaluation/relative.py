@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from vio_cli.evaluation.alignment import best_yaw_between
-from vio_cli.evaluation.statistics import summary
+from vio_cli.evaluation.statistics import sample_statistics
 from vio_cli.geometry import so3
 
 
@@ -92,5 +92,5 @@ def relative_error_summary(seg: dict) -> dict:
     """The metrics.json entry of one segment length (statistics instead of the arrays)."""
     out = {k: seg[k] for k in ("length_m", "num_starts", "num_matched", "num_unmatched")}
     for k in SERIES_KEYS:
-        out[k] = summary(seg[k])
+        out[k] = sample_statistics(seg[k])
     return out

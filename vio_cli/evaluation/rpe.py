@@ -13,7 +13,7 @@ from evo.core.metrics import RPE, id_pairs_from_delta
 from evo.core.trajectory import PoseTrajectory3D
 from evo.core.units import Unit
 
-from vio_cli.evaluation.statistics import summary
+from vio_cli.evaluation.statistics import sample_statistics
 from vio_cli.geometry import so3
 
 
@@ -65,7 +65,7 @@ def rpe_metrics(est_aligned: PoseTrajectory3D, gt: PoseTrajectory3D, delta: floa
         E = np.array([RPE.rpe_base(Q[i], Q[j], P[i], P[j]) for i, j in pairs])
         trans = np.linalg.norm(E[:, :3, 3], axis=1)
         rot = np.degrees(np.linalg.norm(so3.log(E[:, :3, :3]), axis=1))  # evo's angle |Log R_E|, vectorised
-    t, r = summary(trans), summary(rot)
+    t, r = sample_statistics(trans), sample_statistics(rot)
     return {"delta": float(delta), "unit": unit, "all_pairs": bool(all_pairs), "num_pairs": len(pairs),
             "trans_rmse_m": t["rmse"], "trans_mean_m": t["mean"], "trans_median_m": t["median"],
             "trans_max_m": t["max"], "trans_std_m": t["std"],

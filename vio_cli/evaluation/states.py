@@ -6,7 +6,7 @@ import numpy as np
 
 from vio_cli.data import GroundTruth, UpdateTimes, interpolate_groundtruth
 from vio_cli.evaluation.alignment import Alignment
-from vio_cli.evaluation.statistics import summary
+from vio_cli.evaluation.statistics import sample_statistics
 
 
 def state_errors(est: GroundTruth, gt: GroundTruth, alignment: Alignment, max_diff_s: float) -> dict | None:
@@ -24,9 +24,9 @@ def state_errors(est: GroundTruth, gt: GroundTruth, alignment: Alignment, max_di
     dba = est.ba[keep] - at.ba
     return {
         "num_states": int(keep.sum()),
-        "velocity_rmse_m_s": summary(np.linalg.norm(dv, axis=1))["rmse"],
-        "gyro_bias_rmse_rad_s": summary(np.linalg.norm(dbg, axis=1))["rmse"],
-        "acc_bias_rmse_m_s2": summary(np.linalg.norm(dba, axis=1))["rmse"],
+        "velocity_rmse_m_s": sample_statistics(np.linalg.norm(dv, axis=1))["rmse"],
+        "gyro_bias_rmse_rad_s": sample_statistics(np.linalg.norm(dbg, axis=1))["rmse"],
+        "acc_bias_rmse_m_s2": sample_statistics(np.linalg.norm(dba, axis=1))["rmse"],
         "gyro_bias_rmse_per_axis_rad_s": np.sqrt(np.mean(dbg ** 2, axis=0)).tolist(),
         "acc_bias_rmse_per_axis_m_s2": np.sqrt(np.mean(dba ** 2, axis=0)).tolist(),
         "gyro_bias_final_error_rad_s": dbg[-1].tolist(),
@@ -36,8 +36,8 @@ def state_errors(est: GroundTruth, gt: GroundTruth, alignment: Alignment, max_di
 
 def timing_metrics(timing: UpdateTimes) -> dict:
     """Update time per keyframe (the paper's Fig. 16) and the factor count."""
-    out = {"num_updates": int(len(timing.update_ms)), "update_ms": summary(timing.update_ms),
-           "num_factors": summary(timing.num_factors)}
+    out = {"num_updates": int(len(timing.update_ms)), "update_ms": sample_statistics(timing.update_ms),
+           "num_factors": sample_statistics(timing.num_factors)}
     out["update_ms"]["p95"] = float(np.percentile(timing.update_ms, 95)) if len(timing.update_ms) else None
     out["update_ms"]["total_s"] = float(np.sum(timing.update_ms) / 1000.0)
     return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def summary(values: np.ndarray) -> dict:
+def sample_statistics(values: np.ndarray) -> dict:
     """rmse, mean, median, quartiles, min, max, std and count; None for an empty sample."""
     x = np.asarray(values, dtype=float).ravel()
     if x.size == 0:

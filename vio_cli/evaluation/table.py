@@ -9,7 +9,7 @@ def _f(x, fmt: str = ".3f") -> str:
     return "-" if x is None else format(x, fmt)
 
 
-def summary_tables(metrics: dict) -> list[Table]:
+def metrics_tables(metrics: dict) -> list[Table]:
     estimates = metrics["estimates"]
     main = Table(title=f"accuracy (alignment: {metrics['alignment']})")
     main.add_column("estimate", no_wrap=True)

@@ -52,8 +52,8 @@ class TrackingConfig:
     max_level: int = 3
     # ... and with it: the prediction leaves only the translation-induced motion, so a small
     # window suffices; it is also more accurate, because a translation-only KLT window is biased
-    # by the patch's perspective deformation in proportion to its size (rendered 10 s circle:
-    # 15x15 -> median 0.49 px, 4.0 % > 3 px; 7x7 -> 0.32 px, 1.6 %)
+    # by the patch's perspective deformation in proportion to its size (tests/test_frontend_sim.py
+    # measures the error against the rendered ground truth)
     win_size_gyro: int = 7
     max_level_gyro: int = 3
     max_iterations: int = 20

@@ -105,7 +105,7 @@ def select_observations(visible: np.ndarray, uv: np.ndarray, max_per_frame: int,
         candidates = rng.permutation(np.flatnonzero(visible[k] & ~keep))
         n_new = min(max_per_frame - len(kept), len(candidates))
         if new_feature_selection == "spread":
-            new = _farthest_first(uv[k, candidates], uv[k, kept], n_new)
+            new = farthest_first(uv[k, candidates], uv[k, kept], n_new)
             new = candidates[new]
         else:
             new = candidates[:n_new]
@@ -115,7 +115,7 @@ def select_observations(visible: np.ndarray, uv: np.ndarray, max_per_frame: int,
     return chosen
 
 
-def _farthest_first(candidates_uv: np.ndarray, taken_uv: np.ndarray, n: int) -> np.ndarray:
+def farthest_first(candidates_uv: np.ndarray, taken_uv: np.ndarray, n: int) -> np.ndarray:
     """Indices of n candidates picked greedily, each the farthest from all taken points so far (with
     nothing taken yet, the first candidate: the caller shuffled them)."""
     if len(taken_uv):

@@ -42,7 +42,7 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
     covariance.csv, timing.csv when present). GROUNDTRUTH: a EuRoC ASL folder, a EuRoC ground-truth
     CSV or a TUM file. Writes OUTDIR/metrics.json and PNGs; prints a summary on stderr.
     """
-    from vio_cli.evaluation.table import summary_tables
+    from vio_cli.evaluation.table import metrics_tables
     from vio_cli.pipeline.evaluate import run_evaluate
 
     if len(paths) < 2:
@@ -59,6 +59,6 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
     run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
     for note in run.evaluation.metrics["notes"]:
         console.print(f"[yellow]note:[/] {note}")
-    for table in summary_tables(run.evaluation.metrics):
+    for table in metrics_tables(run.evaluation.metrics):
         console.print(table)
     console.print(run.describe())

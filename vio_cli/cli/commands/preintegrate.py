@@ -12,7 +12,7 @@ from vio_cli.config import load_config
 from vio_cli.imu.config import ImuConfig
 
 
-def summary_table(pre):
+def intervals_table(pre):
     """A table of the intervals: dt, samples, rotation angle, |dv|, |dp|."""
     import numpy as np
     from rich.table import Table
@@ -70,5 +70,5 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
         run = run_preintegrate(dataset, out_path, cfg, schedule, bias_gyro=bg, bias_acc=ba,
                                bias_from_groundtruth=bias_from_groundtruth, hooks=bars.hooks)
     if summary:
-        console.print(summary_table(run.preintegrated))
+        console.print(intervals_table(run.preintegrated))
     console.print(run.describe())
