@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -15,7 +15,7 @@ class Tracks:
     t_ns: np.ndarray  # (M,) int64
     feature_id: np.ndarray  # (M,) int64
     uv: np.ndarray  # (M,2) undistorted pixels
-    camera_id: np.ndarray = field(default=None)  # (M,) int64; None: every row in cam0
+    camera_id: np.ndarray | None = None  # (M,) int64; None: every row in cam0
 
     def __post_init__(self):
         if self.camera_id is None:

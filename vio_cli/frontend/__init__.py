@@ -1,1 +1,2 @@
-"""Monocular front end: camera models, gyro-aided KLT tracking, outlier rejection, keyframes (`vio track`)."""
+"""Monocular front end (`vio track`): feature detection on a grid, gyro-aided KLT tracking, outlier
+rejection, keyframe selection."""

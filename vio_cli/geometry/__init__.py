@@ -1,1 +1,2 @@
-"""Pure geometry: SO(3) tools of the paper's Sec. III-A and small SE(3) helpers."""
+"""Pure geometry: the SO(3) toolkit of the paper's Sec. III-A and its compiled kernels, quaternions,
+rigid transforms and gravity, camera models."""

@@ -1,6 +1,3 @@
-"""File I/O at the edges: EuRoC ASL folders, TUM trajectories, tracks, atomic writes."""
-
-from vio_cli.io.atomic import atomic_output, atomic_savez, atomic_write_text
-from vio_cli.io.errors import InputError
-
-__all__ = ["InputError", "atomic_output", "atomic_write_text", "atomic_savez"]
+"""File I/O at the edges: one module per file contract, its reader and writer together (euroc,
+tum, tracks, frontend_stats, preintegrated, optimize_outputs, metrics, images), open_dataset
+(dataset), InputError (errors) and atomic writes (atomic)."""

@@ -106,11 +106,11 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         path = _config_file(cfg_dir, cfg.track)
         frontend_cfg = load_config(FrontendConfig, path)
 
-        def run_track(hooks):
+        def track(hooks):
             from vio_cli.pipeline.track import run_track
             return run_track(dataset, tracks, frontend_cfg, hooks=hooks)
 
-        plan(TRACK, path, {}, run_track, tracks)
+        plan(TRACK, path, {}, track, tracks)
 
     path = _config_file(cfg_dir, cfg.preintegrate)
     imu_cfg = load_config(ImuConfig, path)
@@ -120,23 +120,23 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
                                                  "but there is none")
     pre = out_dir / PREINTEGRATE.target
 
-    def run_preintegrate(hooks):
+    def preintegrate(hooks):
         from vio_cli.pipeline.preintegrate import KeyframeSchedule, run_preintegrate
         return run_preintegrate(dataset, pre, imu_cfg, KeyframeSchedule(file=tracks),
                                 bias_from_groundtruth=bias_from_gt, hooks=hooks)
 
-    plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, run_preintegrate, tracks,
+    plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, preintegrate, tracks,
          preintegration_bias=cfg.preintegration_bias)
 
     init = cfg.init if cfg.init != "auto" else ("groundtruth" if has_gt else "static")
     path = _config_file(cfg_dir, cfg.optimize)
     opt_cfg = load_config(OptimizeConfig, path, [f"init={init}"])
 
-    def run_optimize(hooks):
+    def optimize(hooks):
         from vio_cli.pipeline.optimize import run_optimize
         return run_optimize(dataset, pre, tracks, out_dir, opt_cfg, hooks=hooks)
 
-    plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, run_optimize, tracks,
+    plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, optimize, tracks,
          init=init, imu_factor=opt_cfg.imu_factor)
 
     if has_gt:
@@ -144,12 +144,11 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         eval_cfg = load_config(EvaluateConfig, path, [f"align={cfg.align}"])
         evaluation = out_dir / EVALUATION_DIR
 
-        def run_evaluate(hooks):
+        def evaluate(hooks):
             from vio_cli.pipeline.evaluate import run_evaluate
             return run_evaluate([out_dir], dataset, evaluation, eval_cfg)
 
-        plan(EVALUATE, path, {"estimate": str(out_dir), "out": str(evaluation), "align": cfg.align}, run_evaluate,
-             tracks)
+        plan(EVALUATE, path, {"estimate": str(out_dir), "out": str(evaluation), "align": cfg.align}, evaluate, tracks)
     return stages
 
 
