@@ -5,15 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from vio_cli.data import Dataset
-from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import EurocDataset, is_asl_folder
+from vio_cli.io.euroc import EurocDataset
 
 
 def open_dataset(path: str | Path) -> Dataset:
-    """The dataset at `path`: a EuRoC ASL folder (the folder holding mav0/, or mav0/ itself)."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, "dataset folder not found")
-    if is_asl_folder(path):
-        return EurocDataset(path)
-    raise InputError(path, "not a EuRoC ASL folder (no mav0/ inside)")
+    """The dataset at `path`: a EuRoC ASL folder (the folder holding mav0/, or mav0/ itself).
+    Another format is one more branch here, recognising its files and returning its Dataset."""
+    return EurocDataset(Path(path))

@@ -67,9 +67,17 @@ class AslLayout:
         return self.mav0 / camera / "data"
 
 
+def _mav0_of(folder: Path) -> Path | None:
+    if (folder / "mav0").is_dir():
+        return folder / "mav0"
+    if folder.name == "mav0" and folder.is_dir():
+        return folder
+    return None
+
+
 def is_asl_folder(folder: str | Path) -> bool:
-    folder = Path(folder)
-    return (folder / "mav0").is_dir() or (folder.name == "mav0" and folder.is_dir())
+    """Whether `folder` is an ASL folder: the one holding mav0/, or mav0/ itself."""
+    return _mav0_of(Path(folder)) is not None
 
 
 def find_mav0(folder: str | Path) -> Path:
@@ -77,11 +85,10 @@ def find_mav0(folder: str | Path) -> Path:
     folder = Path(folder)
     if not folder.exists():
         raise InputError(folder, "dataset folder not found")
-    if (folder / "mav0").is_dir():
-        return folder / "mav0"
-    if folder.name == "mav0" and folder.is_dir():
-        return folder
-    raise InputError(folder, "not a EuRoC ASL folder (no mav0/ inside)")
+    mav0 = _mav0_of(folder)
+    if mav0 is None:
+        raise InputError(folder, "not a EuRoC ASL folder (no mav0/ inside)")
+    return mav0
 
 
 class EurocDataset:
