@@ -110,8 +110,7 @@ def _evaluate_one(est: Estimate, label: str, gt: GroundTruthTrajectory, lengths:
     # yaw and translation); a global se3/sim3 also removes a tilt (and scale) between the world
     # frames, which is what choosing se3/sim3 says about the estimate.
     segs = relative_errors(aligned.positions_xyz, rotations(aligned), pair.gt.positions_xyz, rotations(pair.gt),
-                           lengths,
-                           options.relative_error.max_length_deviation, options.relative_error.align)
+                           lengths, options.relative_error.max_length_deviation, options.relative_error.align)
     cons = _consistency(est, pair, alignment, options)
     m = {
         "label": label,
