@@ -52,7 +52,7 @@ def _radtan_distort_points(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _radtan_undistort_points(xy_d: np.ndarray, d: np.ndarray, steps: int) -> np.ndarray:
+def _radtan_undistort_points(xy_d: np.ndarray, d: np.ndarray, steps: int = NEWTON_STEPS) -> np.ndarray:
     """Newton's method on distort(x) = x_d, from x = x_d, per point until converged."""
     out = np.empty_like(xy_d)
     for i in range(xy_d.shape[0]):
@@ -74,6 +74,19 @@ def _fisheye_criteria():
     import cv2
 
     return (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
+
+
+def _fisheye_distort(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.fisheye.distortPoints(xy.reshape(-1, 1, 2), np.eye(3), d).reshape(-1, 2)
+
+
+def _fisheye_undistort(xy_d: np.ndarray, d: np.ndarray) -> np.ndarray:
+    import cv2
+
+    out = cv2.fisheye.undistortPoints(xy_d.reshape(-1, 1, 2), np.eye(3), d, criteria=_fisheye_criteria())
+    return out.reshape(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -119,32 +132,21 @@ class CameraModel:
 
     def distort_normalized(self, xy: np.ndarray) -> np.ndarray:
         """Ideal normalised points -> where the lens puts them (normalised, distorted)."""
+        return self._each_point(xy, _radtan_distort_points, _fisheye_distort)
+
+    def undistort_normalized(self, xy_d: np.ndarray) -> np.ndarray:
+        """Inverse of distort_normalized."""
+        return self._each_point(xy_d, _radtan_undistort_points, _fisheye_undistort)
+
+    def _each_point(self, xy: np.ndarray, radtan, equidistant) -> np.ndarray:
+        """The lens model's function on every point of xy (..., 2): radtan(points, coefficients) or
+        equidistant(points, coefficients) on the (N, 2) rows; the identity without distortion."""
         xy = np.asarray(xy, dtype=np.float64)
         if self.distortion_model == "none" or xy.size == 0:
             return xy.copy()
         flat = np.ascontiguousarray(xy.reshape(-1, 2))
-        if self.distortion_model == "equidistant":
-            import cv2
-
-            out = cv2.fisheye.distortPoints(flat.reshape(-1, 1, 2), np.eye(3), self.distortion).reshape(-1, 2)
-        else:
-            out = _radtan_distort_points(flat, self.distortion)
-        return out.reshape(xy.shape)
-
-    def undistort_normalized(self, xy_d: np.ndarray) -> np.ndarray:
-        """Inverse of distort_normalized."""
-        xy_d = np.asarray(xy_d, dtype=np.float64)
-        if self.distortion_model == "none" or xy_d.size == 0:
-            return xy_d.copy()
-        flat = np.ascontiguousarray(xy_d.reshape(-1, 2))
-        if self.distortion_model == "equidistant":
-            import cv2
-
-            out = cv2.fisheye.undistortPoints(flat.reshape(-1, 1, 2), np.eye(3), self.distortion,
-                                              criteria=_fisheye_criteria()).reshape(-1, 2)
-        else:
-            out = _radtan_undistort_points(flat, self.distortion, NEWTON_STEPS)
-        return out.reshape(xy_d.shape)
+        model = equidistant if self.distortion_model == "equidistant" else radtan
+        return model(flat, self.distortion).reshape(xy.shape)
 
     # -- pixels
 
@@ -160,7 +162,7 @@ class CameraModel:
                                                criteria=_fisheye_criteria()).reshape(-1, 2)
         fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
         xy_d = (uv - [cx, cy]) / [fx, fy]
-        xy = _radtan_undistort_points(np.ascontiguousarray(xy_d), self.distortion, NEWTON_STEPS)
+        xy = _radtan_undistort_points(np.ascontiguousarray(xy_d), self.distortion)
         return xy * [fx, fy] + [cx, cy]
 
     def distort(self, uv_undistorted: np.ndarray) -> np.ndarray:
