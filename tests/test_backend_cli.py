@@ -186,3 +186,15 @@ def test_static_init_rejects_moving_start_on_real_imu(euroc_v1_02_imu):
     np.testing.assert_allclose(s.bias_gyro, gt.bg[0], atol=3e-3)
     with pytest.raises(InputError, match="not still at the first keyframe"):
         static_state(imu, int(imu.t_ns[0] + 10e9), OptimizeConfig().static_init)
+
+
+def test_observations_of_a_second_camera_are_refused_in_one_line(sim_folder, tmp_path):
+    data, pre, tracks = sim_folder
+    tr = read_tracks(tracks)
+    camera = np.zeros(len(tr), dtype=np.int64)
+    camera[-1] = 1
+    write_tracks(tmp_path / "t.csv", replace(tr, camera_id=camera))
+    r = run(data, "--preintegrated", pre, "--tracks", tmp_path / "t.csv", "-o", tmp_path / "o")
+    assert r.exit_code == 2 and r.output.strip().count("\n") == 0
+    assert "t.csv: observations of cameras other than cam0" in r.output
+    assert not (tmp_path / "o").exists()

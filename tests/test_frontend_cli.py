@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from vio_cli.cli.main import cli
+from vio_cli.io.frontend_stats import read_frontend_stats
 from vio_cli.io.tracks import read_tracks
 
 N_FRAMES = 12
@@ -54,6 +55,11 @@ def test_track_writes_tracks_and_stats(small_dataset, tmp_path):
     assert set(np.unique(tracks.t_ns).tolist()) <= kf_times
     assert len(np.unique(tracks.feature_id)) >= 100 and len(tracks) >= 300
     assert len(list((tmp_path / "dbg").glob("*.png"))) == N_FRAMES
+    # the file contract's reader gives back the same columns (exact keyframe stamps, not float64)
+    back = read_frontend_stats(out.with_name("frontend_stats.csv"))
+    assert back.t_ns.dtype == np.int64 and set(back.t_ns[back.is_keyframe].tolist()) == kf_times
+    np.testing.assert_array_equal(back.tracked, stats["tracked"])
+    np.testing.assert_allclose(back.time_ms, stats["time_ms"])
 
 
 def test_missing_image_listed_in_data_csv(small_dataset, tmp_path):

@@ -433,6 +433,10 @@ def test_camera_frames_strict_validation(tmp_path):
 def test_mav0_helper(tmp_path):
     (tmp_path / "ds" / "mav0").mkdir(parents=True)
     assert find_mav0(tmp_path / "ds") == tmp_path / "ds" / "mav0"
+    assert open_dataset(tmp_path / "ds").cameras == ("cam0",)  # none there yet: the monocular default
+    (tmp_path / "ds" / "mav0" / "cam1").mkdir()
+    (tmp_path / "ds" / "mav0" / "cam0").mkdir()
+    assert open_dataset(tmp_path / "ds").cameras == ("cam0", "cam1")
     assert find_mav0(tmp_path / "ds" / "mav0") == tmp_path / "ds" / "mav0"
 
 
@@ -506,3 +510,19 @@ def test_real_sensor_yaml_through_copied_folder(tmp_path, euroc_v1_02_imu):
     assert open_dataset(tmp_path / "v1_02").imu_sensor().rate_hz == 200.0
     err = _error(read_imu, tmp_path / "v1_02")
     assert (err.line, err.problem) == (4001, "NaN or infinite value")
+
+
+def test_tracks_with_a_second_camera_round_trip_and_mono_files_keep_their_header(tmp_path):
+    t = np.array([10, 10, 10, 20], dtype=np.int64)
+    fid = np.array([1, 2, 1, 1], dtype=np.int64)
+    uv = np.array([[1.5, 2.25], [3.0, 4.0], [5.0, 6.0], [7.125, 8.0]])
+    stereo = Tracks(t, fid, uv, camera_id=np.array([0, 0, 1, 0], dtype=np.int64))
+    write_tracks(tmp_path / "stereo.csv", stereo)
+    lines = (tmp_path / "stereo.csv").read_text().splitlines()
+    assert lines[0] == "timestamp_ns,camera_id,feature_id,u,v" and lines[3] == "10,1,1,5.000000,6.000000"
+    back = read_tracks(tmp_path / "stereo.csv")
+    for name in ("t_ns", "feature_id", "uv", "camera_id"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(stereo, name))
+    write_tracks(tmp_path / "mono.csv", Tracks(t[[0, 1, 3]], fid[[0, 1, 3]], uv[[0, 1, 3]]))
+    assert (tmp_path / "mono.csv").read_text().splitlines()[0] == "timestamp_ns,feature_id,u,v"
+    np.testing.assert_array_equal(read_tracks(tmp_path / "mono.csv").camera_id, 0)

@@ -28,11 +28,6 @@ class Tracks:
     def keyframe_times_ns(self) -> np.ndarray:
         return np.unique(self.t_ns)
 
-    @property
-    def cameras(self) -> np.ndarray:
-        """The camera ids that have observations."""
-        return np.unique(self.camera_id)
-
     def select(self, rows: np.ndarray) -> "Tracks":
         """The rows `rows` (a boolean mask or indices)."""
         return Tracks(self.t_ns[rows], self.feature_id[rows], self.uv[rows], self.camera_id[rows])
