@@ -21,6 +21,7 @@ vision:                  # SmartProjectionPoseFactorCal3_S2 per track, body_P_se
   linearization_mode: JACOBIAN_SVD  # JACOBIAN_SVD (null space, App. D; needed by QR) | HESSIAN (Schur complement)
   min_observations: 2
   min_parallax_px: 5.0   # a track adds its factor once an observation is this far from its first (standstill)
+  min_baseline_m: 0.02   # ... and the estimated camera centres of its first and newest are this far apart
   max_track_gap: 5       # keyframes; a longer gap starts a new factor (no loop closures); 0 = never split
   landmark_distance_threshold: 100.0        # m; farther triangulations are degenerate (zeroed)
   dynamic_outlier_rejection_threshold: 8.0  # px; reprojection error above this rejects the point
@@ -28,12 +29,31 @@ vision:                  # SmartProjectionPoseFactorCal3_S2 per track, body_P_se
   rank_tolerance: 1.0
   growth: replace        # replace (remove + re-add, faster) | affected-keys (ISAM2UpdateParams.newAffectedKeys)
 
+no_motion:               # still keyframes (a still start): V(i) = 0 and X(i-1) = X(i) priors (as Kimera-VIO)
+  enabled: true
+  max_median_px: 2.5     # still: the features tracked from the previous keyframe moved a median of at most this
+  max_rotation_rad: 0.005  # ... and the interval's preintegrated rotation is at most this
+  min_features: 10
+  velocity_sigma: 0.001  # m/s
+  rotation_sigma: 0.001  # rad
+  position_sigma: 0.001  # m
+
 isam2:
-  relinearize_threshold: 0.01
-  relinearize_skip: 10   # check for relinearisation every 10th update (1: ~8x slower, same accuracy)
+  relinearize_threshold:  # relinearise a variable when a component of its update exceeds its type's:
+    rotation: 0.01       # rad   (the factors are most nonlinear in rotation)
+    position: 0.05       # m     (0.01 here relinearised ~the whole trajectory every 10th update)
+    velocity: 0.05       # m/s   (the IMU factor is linear in velocity)
+    bias_acc: 0.05       # m/s^2 (and, to first order, eq. 44, in the biases)
+    bias_gyro: 0.01      # rad/s
+  relinearize_skip: 1    # check for relinearisation every n-th update (rarer checks make rarer, bigger spikes)
+  relinearize_window_s: 5.0  # relinearise the keyframes of the last 5 s only: relinearising one makes iSAM2
+                         # re-eliminate every keyframe since, so this bounds each update (0 = no window)
   extra_iterations: 0    # further isam.update() calls per keyframe without new factors
   factorization: QR      # QR (robust on real IMU noise levels) | CHOLESKY (needs well-conditioned problems)
   wildfire_threshold: 0.01 # back-substitution stops where the solution changed less than this
+  final_relinearizations: 2 # before the final estimate, relinearise everything and re-solve this often:
+                           # the thresholds above leave old keyframes linearised a few cm off
+                           # (trajectory_newest.tum / covariance.csv, the real-time view, are unchanged)
   partial_relinearization_check: false # true: only the top of the Bayes tree (bounded relinearising updates, less flat others)
 
 batch:
@@ -47,6 +67,12 @@ fixed_lag:                # solver fixed-lag only: gtsam.IncrementalFixedLagSmoo
                          # the window, covariance_smoothed.csv its marginal. Keep it above the longest feature gap
                          # (a window without vision factors lets the estimate drift off). A vision
                          # factor on a leaving keyframe is marginalised with it (its track restarts)
+  relinearize_threshold:  # in place of isam2's: leaving keyframes are marginalised at their linearisation
+    rotation: 0.01        # point for good, so the (short) window is kept tightly linearised
+    position: 0.01
+    velocity: 0.01
+    bias_acc: 0.01
+    bias_gyro: 0.01
 
 static_init:             # --init static: window means must stay this close to the first keyframe's
   window_s: 0.5

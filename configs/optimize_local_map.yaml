@@ -14,7 +14,12 @@ vision:
   linearization_mode: HESSIAN   # with CHOLESKY: ~7x faster than JACOBIAN_SVD + QR on these dense laps
 isam2:
   factorization: CHOLESKY
-  relinearize_skip: 5    # lap-to-lap corrections move older states; checking twice as often keeps iSAM2
+  relinearize_window_s: 0  # lap-to-lap corrections move states a lap (50 keyframes) back: relinearise them all
+  relinearize_threshold: # and at 1 cm (the measured figures below)
+    position: 0.01
+    velocity: 0.01
+    bias_acc: 0.01
+  relinearize_skip: 5    # lap-to-lap corrections move older states; checking every 5th update keeps iSAM2
                          # at batch LM's accuracy and the update time flat (paper scenario, seed 0:
                          # 0.031 %, batch 0.030 %, updates 7.0 -> 7.5 ms; at 10: 0.032 %, 4.0 -> 6.2 ms)
 # A real IMU (`vio simulate --from` a EuRoC recording) makes CHOLESKY meet an indeterminate system;

@@ -16,6 +16,8 @@ config:
     length_m: 120.0
     duration_s: 30.0
     max_duration_s: 15.0
+    still_start_s: 0.0
+    start_ramp_s: 2.0
     center:
     - 0.0
     - 0.0
@@ -95,6 +97,7 @@ config:
     keyframe_rate_hz: 2.5
     time_offset_imu_periods: 0.37
     max_observations_per_frame: 50
+    track_survival: 1.0
     new_feature_selection: spread
     pixel_noise_sigma: 1.0
     pixel_noise: true

@@ -61,15 +61,19 @@ def test_outputs_and_formats(sim_folder, tmp_path):
     np.testing.assert_allclose(C, np.transpose(C, (0, 2, 1)), atol=1e-12)
     assert (out / "covariance.csv").read_text().startswith("# timestamp_ns, c00, c01")
     # covariance.csv: each keyframe's marginal when it was the newest; covariance_smoothed.csv: the final
-    # marginals, which know every later measurement: never larger, equal at the last keyframe
+    # marginals, which know every later measurement: not larger, but for the linearisation (the final
+    # ones are at the relinearised final estimate, isam2.final_relinearizations): measured up to 3 %
+    # of the trace larger at the last keyframes, which no later measurement informs
     C_s = np.loadtxt(out / SMOOTHED_COVARIANCE_FILE, delimiter=",", comments="#")[:, 1:].reshape(-1, 6, 6)
-    assert np.all(np.linalg.eigvalsh(C - C_s) > -1e-9 * np.trace(C, axis1=1, axis2=2)[:, None])
+    assert np.all(np.linalg.eigvalsh(C - C_s) > -0.05 * np.trace(C, axis1=1, axis2=2)[:, None])
     ratio = np.trace(C[:-1], axis1=1, axis2=2) / np.trace(C_s[:-1], axis1=1, axis2=2)
     assert np.median(ratio) > 1.03  # measured 1.09 at mid-run (the drift from the start dominates both)
-    np.testing.assert_allclose(C[-1], C_s[-1], rtol=1e-6, atol=1e-12)
+    assert np.linalg.norm(C[-1] - C_s[-1]) < 0.1 * np.trace(C[-1])  # the same information, relinearised
     newest = read_tum(out / "trajectory_newest.tum")
     np.testing.assert_allclose(newest.t_s, tum.t_s)
-    np.testing.assert_allclose(newest.p[-1], tum.p[-1], atol=1e-9)  # the newest is the final one at the end
+    # at the end the newest is the final estimate but for its last relinearisation
+    # (isam2.final_relinearizations: one Gauss-Newton step over the whole graph)
+    assert np.linalg.norm(newest.p[-1] - tum.p[-1]) < 0.05
     assert np.abs(newest.p - tum.p).max() > 1e-4  # earlier ones moved when later keyframes came in
     timing = (out / "timing.csv").read_text().splitlines()
     assert timing[0] == "keyframe,timestamp_ns,num_factors,update_ms" and len(timing) == len(kt) + 1

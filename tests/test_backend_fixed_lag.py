@@ -106,9 +106,12 @@ def test_feature_gap_shorter_than_the_lag_falls_back_on_the_imu(sim40):
 
 
 def test_lag_longer_than_the_run_is_full_isam2(sim40):
-    """Nothing is ever marginalised: the same updates as full iSAM2, so the same estimate and the
-    same final marginals."""
-    problem, ds, full = sim40
+    """Nothing is ever marginalised: the same updates as full iSAM2 with the same relinearisation
+    (thresholds, no window, no final relinearisation), so the same estimate and final marginals."""
+    problem, ds, _ = sim40
+    same = [f"isam2.relinearize_threshold.{k}=0.01" for k in ("position", "velocity", "bias_acc")]
+    full = optimize(problem, load_config(OptimizeConfig, None, [*same, "isam2.relinearize_window_s=0",
+                                                                "isam2.final_relinearizations=0"]))
     res = optimize(problem, load_config(OptimizeConfig, None, ["solver=fixed-lag", "fixed_lag.lag_s=100"]))
     np.testing.assert_allclose(res.p, full.p, atol=1e-9)
     np.testing.assert_allclose(res.pose_cov, full.pose_cov, rtol=1e-9, atol=1e-15)
@@ -117,14 +120,16 @@ def test_lag_longer_than_the_run_is_full_isam2(sim40):
 
 def test_covariances_newest_and_at_leaving(sim40, fixed40):
     """pose_cov_newest[i]: the marginal right after update i, filtering only (no later keyframes):
-    never smaller than full iSAM2's smoothed marginal (measured ratio of position traces >= 1.0).
+    not smaller than full iSAM2's smoothed marginal, but for linearisation: full iSAM2's final marginals
+    are at its final (relinearised) estimate, up to 7 % larger at the end of this run, where no
+    later keyframe adds to them (measured ratio of position traces >= 0.94).
     pose_cov[i]: at the last update keyframe i was in the window; the window's later keyframes
     only add information (marginalise mode keeps it all): never larger than pose_cov_newest[i]
     (measured ratio 0.25 .. 1.0, median 0.95)."""
     _, _, full = sim40
     res = fixed40
     newest, leaving = position_trace(res.pose_cov_newest), position_trace(res.pose_cov)
-    assert np.all(newest >= 0.999 * position_trace(full.pose_cov))
+    assert np.all(newest >= 0.9 * position_trace(full.pose_cov))
     assert np.all(leaving <= 1.001 * newest)
     ratio = leaving[1:-8] / newest[1:-8]  # the marginalised keyframes (the first is held by its prior)
     assert ratio.min() < 0.5 and np.median(ratio) < 0.99  # measured 0.25 and 0.95
@@ -142,14 +147,15 @@ def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     5 s lag. The vehicle stands still for ~4 s: with the default parallax gate (5 px) no vision
     factor exists then, the real-time estimate dead-reckons metres away before take-off (full
     iSAM2's does too; its later smoothing repairs the past, a fixed-lag window cannot: measured
-    divergence). Without the gate the window stays anchored. Measured: ATE 0.036 m (full iSAM2,
-    same setting: 0.050 m), final bias errors 5e-4 rad/s and 9e-3 m/s^2."""
+    divergence). Without the gate the window stays anchored. Measured: ATE 0.055 m (0.036 m checking
+    relinearisation every 10th update only; full iSAM2, default setting: 0.051 m), final bias errors
+    5e-4 rad/s and 8e-3 m/s^2."""
     from vio_cli.simulation.dataset import simulate_from_recording
 
     ds = simulate_from_recording(euroc_v1_02_imu, SimulationConfig(), 0)
     res = optimize(problem_from_simulation(ds), fixed_lag_config("fixed_lag.lag_s=5", "vision.min_parallax_px=0"))
     a = accuracy(res, ds)
-    assert a["trans_rmse_m"] < 0.05
+    assert a["trans_rmse_m"] < 0.07
     assert a["bias_gyro_error"] < 1e-3 and a["bias_acc_error"] < 0.02
 
 

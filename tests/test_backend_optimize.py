@@ -158,7 +158,7 @@ def test_indeterminant_system_names_the_variable(run30):
         optimize(broken, OptimizeConfig())
     msg = str(err.value)
     assert "\n" not in msg
-    assert re.match(r"keyframe 1[0-2] .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
+    assert re.match(r"keyframe 1[0-4] .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
     # Cholesky detects it as GTSAM's IndeterminantLinearSystemException
     cfg = load_config(OptimizeConfig, None, ["isam2.factorization=CHOLESKY", "vision.linearization_mode=HESSIAN"])
     with pytest.raises(BackendError) as err:

@@ -238,6 +238,53 @@ def test_analytic_jacobians_match_numerical_differentiation():
         assert rel < 1e-6, (name, rel)
 
 
+def _kernel(pre, k, R_i, p_i, v_i, R_j, p_j, v_j, bg, ba):
+    from vio_cli.imu.factor_kernel import imu_factor_error
+
+    arrays = [np.ascontiguousarray(a[k]) for a in (pre.dR, pre.dv, pre.dp, pre.dR_dbg, pre.dv_dbg, pre.dv_dba,
+                                                   pre.dp_dbg, pre.dp_dba, pre.bias_gyro, pre.bias_acc)]
+    return imu_factor_error(*arrays, np.asarray(pre.gravity, float), float(pre.dt[k]), R_i, p_i, v_i, R_j, p_j, v_j,
+                            np.asarray(bg, float), np.asarray(ba, float))
+
+
+@pytest.mark.parametrize("perturbation", [0.0, 1e-6, 0.3, 1.2])
+def test_compiled_factor_equals_the_python_specification_and_numerical_derivatives(perturbation):
+    """vio optimize evaluates the compiled kernel; factor_math is its specification: equal to 1e-12,
+    from states at the measurement (r ~ 0: the small-angle series) to |r_dR| > 1 rad."""
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        w, a, bg, ba = random_imu(rng)
+        pre = make_preintegrated(w, a, bg, ba)
+        bg_i = bg + rng.normal(0.0, 0.05, 3)
+        ba_i = ba + rng.normal(0.0, 0.2, 3)
+        states = random_states(rng, pre, bg_i, ba_i, perturbation=perturbation)
+        ref = fm.imu_residual_jacobians(pre, 0, *states, bg_i, ba_i)
+        r, H_pose_i, H_vel_i, H_pose_j, H_vel_j, H_bias = _kernel(pre, 0, *states, bg_i, ba_i)
+        np.testing.assert_allclose(r, ref.r, rtol=0, atol=1e-12)
+        for got, want in ((H_pose_i, ref.J_pose_i), (H_vel_i, ref.J_vel_i), (H_pose_j, ref.J_pose_j),
+                          (H_vel_j, ref.J_vel_j), (H_bias, np.hstack([ref.J_bias_acc, ref.J_bias_gyro]))):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        if perturbation > 0.1:
+            num = _numerical_jacobians(pre, *states, bg_i, ba_i)
+            num_bias = np.hstack([num["J_bias_acc"], num["J_bias_gyro"]])
+            for got, want in ((H_pose_i, num["J_pose_i"]), (H_pose_j, num["J_pose_j"]), (H_bias, num_bias)):
+                assert np.linalg.norm(got - want) / np.linalg.norm(want) < 1e-6
+
+
+def test_compiled_factor_near_a_half_turn():
+    """|r_dR| near pi: the kernel's Log takes the symmetric-part branch, like so3.log."""
+    rng = np.random.default_rng(12)
+    w, a, bg, ba = random_imu(rng)
+    pre = make_preintegrated(w, a, bg, ba)
+    R_i, p_i, v_i, R_j, p_j, v_j = random_states(rng, pre, bg, ba, perturbation=0.0)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    for angle in (np.pi - 0.05, np.pi - 1e-7):
+        R_j2 = R_j @ so3.exp(angle * axis)
+        r = _kernel(pre, 0, R_i, p_i, v_i, R_j2, p_j, v_j, bg, ba)[0]
+        np.testing.assert_allclose(r, fm.imu_residual(pre, 0, R_i, p_i, v_i, R_j2, p_j, v_j, bg, ba), atol=1e-9)
+        assert abs(np.linalg.norm(r[:3]) - angle) < 1e-6
+
+
 def test_jacobians_of_rotation_residual_are_not_the_small_residual_approximation():
     """At a large r_dR, dropping Jr^-1 (eq. 78-79) would be visibly wrong: the test above has teeth."""
     rng = np.random.default_rng(8)

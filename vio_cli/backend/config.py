@@ -61,6 +61,11 @@ class VisionConfig:
     # wildly uncertain points whose Schur complements make the system numerically indefinite
     # (EuRoC V1_02's still start: IndeterminateLinearSystem). 0 = no gate.
     min_parallax_px: float = 5.0
+    # ... and once the estimated camera centres of its first and newest observation are this far
+    # apart: the pixel gate alone lets pixel noise through over a long still start (the largest of
+    # many noisy displacements passes 5 px), and a triangulation from a zero baseline has an
+    # unconstrained depth whose Schur complement (HESSIAN) is numerically indefinite. 0 = no gate.
+    min_baseline_m: float = 0.02
     # triangulations further than this from a camera count as degenerate (zeroed factor)
     landmark_distance_threshold: float = 100.0  # m
     # a triangulated point whose reprojection error exceeds this in any view is rejected as an outlier
@@ -80,6 +85,8 @@ class VisionConfig:
             raise ValueError("sigma_px", f"must be positive, got {self.sigma_px}")
         if not self.min_parallax_px >= 0:
             raise ValueError("min_parallax_px", f"must be >= 0, got {self.min_parallax_px}")
+        if not self.min_baseline_m >= 0:
+            raise ValueError("min_baseline_m", f"must be >= 0, got {self.min_baseline_m}")
         if self.max_track_gap < 0:
             raise ValueError("max_track_gap", f"must be >= 0, got {self.max_track_gap}")
         if self.max_track_span < 0:
@@ -92,12 +99,75 @@ class VisionConfig:
 
 
 @dataclass(frozen=True)
+class NoMotionConfig:
+    """Zero-velocity and no-motion factors where the platform stands still (as Kimera-VIO's
+    zero-velocity and no-motion priors, Rosinol et al., ICRA 2020): keyframe i is still when the
+    features tracked from keyframe i-1 moved a median of at most max_median_px and the interval's
+    preintegrated rotation is at most max_rotation_rad. It then gets a prior V(i) = 0 and a
+    between factor X(i-1) = X(i). Without them a still start is dead reckoning on the IMU alone (no
+    vision factor passes the parallax gates) and drifts by metres on a real IMU within seconds, and
+    the first vision factors after take-off then meet a far-off estimate (an indeterminate system
+    with CHOLESKY, divergence with fixed-lag)."""
+
+    enabled: bool = True
+    # px; noise alone moves a feature by a median of 1.67 sigma_px (two Gaussian pixels): below 2.5
+    # for the 1 px of vio simulate, where motion moves features by tens of px per keyframe
+    max_median_px: float = 2.5
+    max_rotation_rad: float = 0.005  # |Log dR| of the preintegrated interval
+    min_features: int = 10  # features seen at both keyframes needed to tell
+    velocity_sigma: float = 0.001  # m/s
+    rotation_sigma: float = 0.001  # rad, X(i-1) to X(i)
+    position_sigma: float = 0.001  # m
+
+    def validate(self) -> None:
+        for k in ("max_median_px", "max_rotation_rad", "velocity_sigma", "rotation_sigma", "position_sigma"):
+            if not getattr(self, k) > 0:
+                raise ValueError(k, f"must be positive, got {getattr(self, k)}")
+        if self.min_features < 1:
+            raise ValueError("min_features", f"must be >= 1, got {self.min_features}")
+
+
+@dataclass(frozen=True)
+class RelinearizeThresholds:
+    """iSAM2 relinearises a variable when a component of its update (the tangent-space delta from its
+    linearisation point) exceeds its type's threshold (GTSAM ISAM2ThresholdMap). Per type because the
+    factors are not equally nonlinear in each: the IMU factor is linear in velocity and (to first
+    order, eq. 44) in the biases, and both it and the vision factors depend on position far more
+    weakly than on rotation (at metres of depth, 5 cm moves a bearing Jacobian by ~1 %). A single
+    0.01 for everything made every 10th update relinearise almost the whole trajectory (each
+    keyframe's position drifts by a centimetre as the trajectory grows): 0.3-1.8 s updates on
+    150 s streams (benchmarks/bench_realistic.py)."""
+
+    rotation: float = 0.01  # rad
+    position: float = 0.05  # m
+    velocity: float = 0.05  # m/s
+    bias_acc: float = 0.05  # m/s^2
+    bias_gyro: float = 0.01  # rad/s
+
+    def validate(self) -> None:
+        for k, v in self.__dict__.items():
+            if not v >= 0:
+                raise ValueError(k, f"must be >= 0, got {v}")
+
+    def vectors(self) -> dict[str, tuple[float, ...]]:
+        """Per symbol character (X pose [rotation, position], V velocity, B bias [acc, gyro])."""
+        return {"x": (self.rotation,) * 3 + (self.position,) * 3, "v": (self.velocity,) * 3,
+                "b": (self.bias_acc,) * 3 + (self.bias_gyro,) * 3}
+
+
+@dataclass(frozen=True)
 class Isam2Config:
-    # relinearise a variable when its update exceeds this, checked every relinearize_skip updates:
-    # checking at every update relinearises much of the trajectory each step (all of it keeps moving
-    # slightly), for a few per cent of accuracy (benchmarks/bench_optimize.py)
-    relinearize_threshold: float = 0.01
-    relinearize_skip: int = 10
+    # relinearise a variable when its update exceeds its type's threshold, checked every
+    # relinearize_skip updates: checking at every update relinearises much of the trajectory each step
+    # (all of it keeps moving slightly), for a few per cent of accuracy (benchmarks/bench_optimize.py)
+    relinearize_threshold: RelinearizeThresholds = field(default_factory=RelinearizeThresholds)
+    relinearize_skip: int = 1
+    # only the keyframes of the last this many seconds are relinearised (older ones keep their
+    # linearisation point; their estimates still move): relinearising a keyframe makes iSAM2
+    # re-eliminate every clique from it to the root, i.e. all keyframes since, so a window bounds the
+    # work of every update. The final estimate relinearises everything once (final_relinearizations).
+    # 0 = no window
+    relinearize_window_s: float = 5.0
     # further isam.update() calls without new factors after each keyframe (the paper used ten
     # iterations in total in Sec. VIII-B)
     extra_iterations: int = 0
@@ -113,16 +183,30 @@ class Isam2Config:
     # check (every relinearize_skip-th) at the same accuracy, but the other updates then grow along
     # the trajectory (benchmarks/bench_optimize.py measures both)
     partial_relinearization_check: bool = False
+    # before the final estimate (trajectory.tum, states.csv, covariance_smoothed.csv): this many
+    # Gauss-Newton steps over the whole graph, every factor relinearised, each about one full
+    # re-elimination. The thresholds and window above leave old keyframes linearised up to a few cm
+    # off (paper scenario, 40 s: ATE 0.184 m without, 0.108 m with, 0.109 m relinearising at 1 cm
+    # all along). The marginals are those of the last step's linearisation point: with 2, at the
+    # estimate after one step (converged to ~0.1 %; after one step the estimate is, its marginals
+    # not yet). The real-time view (trajectory_newest.tum, covariance.csv) is unchanged. isam2 only.
+    final_relinearizations: int = 2
 
     def validate(self) -> None:
         if not self.wildfire_threshold >= 0:
             raise ValueError("wildfire_threshold", "must be >= 0")
-        if not self.relinearize_threshold >= 0:
-            raise ValueError("relinearize_threshold", "must be >= 0")
+        try:
+            self.relinearize_threshold.validate()
+        except ValueError as exc:
+            raise ValueError(f"relinearize_threshold.{exc.args[0]}", exc.args[1]) from None
         if self.relinearize_skip < 1:
             raise ValueError("relinearize_skip", "must be >= 1")
         if self.extra_iterations < 0:
             raise ValueError("extra_iterations", "must be >= 0")
+        if not self.relinearize_window_s >= 0:
+            raise ValueError("relinearize_window_s", f"must be >= 0, got {self.relinearize_window_s}")
+        if self.final_relinearizations < 0:
+            raise ValueError("final_relinearizations", "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -145,16 +229,26 @@ class BatchConfig:
 @dataclass(frozen=True)
 class FixedLagConfig:
     """solver = fixed-lag: gtsam.IncrementalFixedLagSmoother (iSAM2 inside, with the isam2 section's
-    parameters) keeps only the keyframes of the last `lag_s` seconds and marginalises the older
+    parameters but the thresholds below) keeps only the keyframes of the last `lag_s` seconds and marginalises the older
     ones into a prior on the window. Each update costs O(window), not O(trajectory)."""
 
     # s; keyframes older than (newest - lag_s) are marginalised. Keep it above the longest feature
     # gap: a window of IMU factors only passes no vision information on, and the estimate drifts off
     lag_s: float = 5.0
+    # in place of isam2.relinearize_threshold: a leaving keyframe's factors are marginalised at its
+    # linearisation point, which then stays in the window's prior for good, so the window is kept
+    # tightly linearised (cheap: it is short). Measured on a 2.5 s feature gap: ATE 0.10 m at 1 cm
+    # everywhere, 3.4 m with the full smoother's 5 cm for velocity and position
+    relinearize_threshold: RelinearizeThresholds = field(default_factory=lambda: RelinearizeThresholds(
+        rotation=0.01, position=0.01, velocity=0.01, bias_acc=0.01, bias_gyro=0.01))
 
     def validate(self) -> None:
         if not self.lag_s > 0:
             raise ValueError("lag_s", f"must be positive (seconds), got {self.lag_s}")
+        try:
+            self.relinearize_threshold.validate()
+        except ValueError as exc:
+            raise ValueError(f"relinearize_threshold.{exc.args[0]}", exc.args[1]) from None
 
 
 @dataclass(frozen=True)
@@ -192,6 +286,7 @@ class OptimizeConfig:
     integration_sigma: float = 1e-4
     prior: PriorConfig = field(default_factory=PriorConfig)
     vision: VisionConfig = field(default_factory=VisionConfig)
+    no_motion: NoMotionConfig = field(default_factory=NoMotionConfig)
     isam2: Isam2Config = field(default_factory=Isam2Config)
     batch: BatchConfig = field(default_factory=BatchConfig)
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
@@ -204,6 +299,12 @@ class OptimizeConfig:
             raise ValueError("solver", f"must be one of {', '.join(solver_names())}; got {self.solver!r}")
         if not self.integration_sigma > 0:
             raise ValueError("integration_sigma", f"must be positive, got {self.integration_sigma}")
+        if self.vision.linearization_mode == "HESSIAN" and self.isam2.factorization == "QR":
+            # QR eliminates Jacobian factors: a Hessian one is converted by a Cholesky of its information,
+            # and a smart factor's Schur complement is singular (rank 2m - 3 over 6m pose dimensions)
+            raise ValueError("vision.linearization_mode", "HESSIAN needs isam2.factorization = CHOLESKY (QR "
+                                                          "cannot factor a singular Schur complement); use "
+                                                          "JACOBIAN_SVD with QR")
         if self.solver == "fixed-lag" and self.vision.growth == "affected-keys":
             # IncrementalFixedLagSmoother.update takes no ISAM2UpdateParams.newAffectedKeys
             raise ValueError("vision.growth", "solver fixed-lag needs vision.growth = replace "

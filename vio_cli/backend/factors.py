@@ -18,15 +18,15 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, V, X
 
-from vio_cli.backend.config import PriorConfig, VisionConfig
+from vio_cli.backend.config import NoMotionConfig, PriorConfig, VisionConfig
 from vio_cli.data import CameraSensor, ImuSamples, Preintegrated
-from vio_cli.imu.factor_math import imu_residual_jacobians
+from vio_cli.imu.factor_kernel import imu_factor_error
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import interval_steps
 
 __all__ = ["X", "V", "B", "imu_custom_factor", "gtsam_imu_factor", "gtsam_preintegration",
-           "gtsam_preintegration_params", "bias_random_walk_factor", "prior_factors", "SmartFactorMaker", "make_bias",
-           "bias_vectors"]
+           "gtsam_preintegration_params", "bias_random_walk_factor", "prior_factors", "no_motion_factors",
+           "SmartFactorMaker", "make_bias", "bias_vectors"]
 
 
 def make_bias(bias_gyro, bias_acc) -> gtsam.imuBias.ConstantBias:
@@ -42,27 +42,34 @@ def bias_vectors(bias: gtsam.imuBias.ConstantBias) -> tuple[np.ndarray, np.ndarr
 def imu_custom_factor(pre: Preintegrated, k: int, i: int, j: int) -> gtsam.CustomFactor:
     """Our preintegrated IMU factor between keyframes i and j = i+1 on interval k of `pre`.
 
-    Error and Jacobians are eq. 45 and App. C (vio_cli.imu.factor_math), including the
-    first-order bias correction of eq. 44 around pre.bias_*[k]. Keys (X_i, V_i, X_j, V_j, B_i);
-    the noise model is the preintegrated covariance of eq. 63, ordered [dphi, dv, dp] like r.
+    Error and Jacobians are eq. 45 and App. C, including the first-order bias correction of eq. 44
+    around pre.bias_*[k], evaluated by the compiled kernel (vio_cli.imu.factor_kernel; its
+    specification is vio_cli.imu.factor_math). Keys (X_i, V_i, X_j, V_j, B_i); the noise model is
+    the preintegrated covariance of eq. 63, ordered [dphi, dv, dp] like r.
     """
     noise = gtsam.noiseModel.Gaussian.Covariance(np.asarray(pre.cov[k], dtype=float))
+    # this interval's measurement, contiguous, bound once: the callback runs at every linearisation
+    interval = tuple(np.ascontiguousarray(a[k], dtype=float) for a in (
+        pre.dR, pre.dv, pre.dp, pre.dR_dbg, pre.dv_dbg, pre.dv_dba, pre.dp_dbg, pre.dp_dba, pre.bias_gyro,
+        pre.bias_acc)) + (np.asarray(pre.gravity, dtype=float), float(pre.dt[k]))
+    kernel = imu_factor_error
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H) -> np.ndarray:
         keys = this.keys()
         pose_i = values.atPose3(keys[0])
         pose_j = values.atPose3(keys[2])
         bias = values.atConstantBias(keys[4])
-        res = imu_residual_jacobians(pre, k, pose_i.rotation().matrix(), pose_i.translation(),
-                                     values.atVector(keys[1]), pose_j.rotation().matrix(), pose_j.translation(),
-                                     values.atVector(keys[3]), bias.gyroscope(), bias.accelerometer())
+        r, H_pose_i, H_vel_i, H_pose_j, H_vel_j, H_bias = kernel(
+            *interval, pose_i.rotation().matrix(), pose_i.translation(), values.atVector(keys[1]),
+            pose_j.rotation().matrix(), pose_j.translation(), values.atVector(keys[3]), bias.gyroscope(),
+            bias.accelerometer())
         if H is not None:
-            H[0] = res.J_pose_i
-            H[1] = res.J_vel_i
-            H[2] = res.J_pose_j
-            H[3] = res.J_vel_j
-            H[4] = np.hstack([res.J_bias_acc, res.J_bias_gyro])  # ConstantBias tangent [acc, gyro]
-        return res.r
+            H[0] = H_pose_i
+            H[1] = H_vel_i
+            H[2] = H_pose_j
+            H[3] = H_vel_j
+            H[4] = H_bias  # ConstantBias tangent [acc, gyro]
+        return r
 
     return gtsam.CustomFactor(noise, [X(i), V(i), X(j), V(j), B(i)], error)
 
@@ -110,6 +117,14 @@ def prior_factors(pose: gtsam.Pose3, velocity: np.ndarray, bias: gtsam.imuBias.C
             gtsam.PriorFactorVector(V(i), np.asarray(velocity, float),
                                     gtsam.noiseModel.Isotropic.Sigma(3, prior.velocity_sigma)),
             gtsam.PriorFactorConstantBias(B(i), bias, gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas))]
+
+
+def no_motion_factors(i: int, j: int, cfg: NoMotionConfig) -> list:
+    """Keyframe j still after keyframe i: a zero-velocity prior on V(j) and a between factor holding
+    X(j) at X(i) (identity, sigmas [rotation, position])."""
+    sigmas = np.concatenate([np.full(3, cfg.rotation_sigma), np.full(3, cfg.position_sigma)])
+    return [gtsam.PriorFactorVector(V(j), np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(3, cfg.velocity_sigma)),
+            gtsam.BetweenFactorPose3(X(i), X(j), gtsam.Pose3(), gtsam.noiseModel.Diagonal.Sigmas(sigmas))]
 
 
 class SmartFactorMaker:

@@ -4,7 +4,8 @@ Per keyframe i: the variables X(i) (Pose3), V(i) (world velocity), B(i) (imuBias
 starting from the IMU prediction (eq. 38) from the estimate of keyframe i-1; a prior on the first
 state; one preintegrated IMU factor (eq. 45) and one bias random-walk factor (eq. 46-48) per
 interval; one structureless vision factor per feature track (Sec. VII), added once the track has
-enough observations (and parallax) and grown as it gains more.
+enough observations (and parallax and baseline) and grown as it gains more; and, at keyframes where
+the platform stands still, zero-velocity and no-motion factors (config no_motion).
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ from vio_cli.backend.factors import (
     gtsam_preintegration_params,
     imu_custom_factor,
     make_bias,
+    no_motion_factors,
     prior_factors,
 )
 from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe
+from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import predict_state
 from vio_cli.io.errors import InputError
 
@@ -86,6 +89,10 @@ class GraphBuilder:
             self.pim_params = gtsam_preintegration_params(problem.noise, -g[2], cfg.integration_sigma)
         self.num_vision_factors = 0  # vision factors created (a grown copy counts once)
         self.vision_factors: dict[int, object] = {}  # the vision factors in the graph now, by id()
+        T_BC = np.asarray(problem.camera.T_BS, float)
+        self._t_BC = T_BC[:3, 3]
+        self.camera_centres: list[np.ndarray] = []  # per keyframe, at its initial estimate (baseline gate)
+        self.still_keyframes: list[int] = []  # keyframes given no-motion factors
 
     @property
     def num_keyframes(self) -> int:
@@ -111,6 +118,21 @@ class GraphBuilder:
                                       latest.velocity, bg, ba)
         return imu_custom_factor(pre, k, k, i), gtsam.Pose3(gtsam.Rot3(R_j), p_j), v_j
 
+    def is_still(self, i: int) -> bool:
+        """Whether the platform stood still between keyframes i-1 and i (config no_motion): the
+        features seen at both moved a median of at most max_median_px, and the preintegrated rotation
+        of the interval is at most max_rotation_rad."""
+        nm = self.cfg.no_motion
+        if not nm.enabled or i == 0:
+            return False
+        if np.linalg.norm(so3.log(self.problem.pre.dR[i - 1])) > nm.max_rotation_rad:
+            return False
+        (ids_a, uv_a), (ids_b, uv_b) = self.observations[i - 1], self.observations[i]
+        _, a, b = np.intersect1d(ids_a, ids_b, assume_unique=True, return_indices=True)
+        if len(a) < nm.min_features:
+            return False
+        return float(np.median(np.linalg.norm(uv_b[b] - uv_a[a], axis=1))) <= nm.max_median_px
+
     def keyframe(self, i: int, latest: KeyframeState | None) -> KeyframeFactors:
         """The factors and values keyframe i adds; `latest` is the estimate of keyframe i-1 (None for i = 0)."""
         factors = []
@@ -124,6 +146,11 @@ class GraphBuilder:
             bias = latest.bias
             dt = (self.keyframe_times[i] - self.keyframe_times[i - 1]) * 1e-9
             factors += [f, bias_random_walk_factor(i - 1, i, dt, self.problem.noise)]
+            if self.is_still(i):
+                self.still_keyframes.append(i)
+                factors += no_motion_factors(i - 1, i, self.cfg.no_motion)
+                pose, vel = latest.pose, np.zeros(3)
+        self.camera_centres.append(np.asarray(pose.translation()) + pose.rotation().matrix() @ self._t_BC)
         values = gtsam.Values()
         values.insert(X(i), pose)
         values.insert(V(i), vel)
@@ -148,7 +175,8 @@ class GraphBuilder:
             if dropped:  # the factor keeps the observations of the last max_track_span keyframes only
                 tr.obs = [o for o in tr.obs if o[0] > i - vis.max_track_span]
             tr.parallax_px = max(tr.parallax_px, float(np.hypot(*(uv - tr.obs[0][1]))))
-            if tr.factor is None and tr.parallax_px < vis.min_parallax_px:
+            if tr.factor is None and (tr.parallax_px < vis.min_parallax_px or np.linalg.norm(
+                    self.camera_centres[i] - self.camera_centres[tr.obs[0][0]]) < vis.min_baseline_m):
                 continue
             if tr.factor is not None and len(tr.obs) < vis.min_observations:
                 update.removed_slots.append(tr.slot)  # too few observations left in the span: remove the factor

@@ -101,3 +101,61 @@ def mat3_mult(A, B, out):
     for r in range(3):
         for q in range(3):
             out[r, q] = A[r, 0] * B[q, 0] + A[r, 1] * B[q, 1] + A[r, 2] * B[q, 2]
+
+
+# Log reads the axis from the symmetric part of R above pi - NEAR_PI (see log_rotation).
+NEAR_PI = 0.1
+
+
+@numba.njit(cache=True, inline="always")
+def jr_inverse_coefficient(t2: float) -> float:
+    """d of Jr^-1(theta) = I + W/2 + d W^2 (eq. 9-10): 1/t^2 - (1 + cos t) / (2 t sin t), evaluated as
+    1/t^2 - 1 / (2 t tan(t/2)) (no 0/0 near pi); singular at 2 pi only. Series below SMALL_ANGLE."""
+    t = np.sqrt(t2)
+    if t < SMALL_ANGLE:
+        return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    return 1.0 / t2 - 1.0 / (2.0 * t * np.tan(0.5 * t))
+
+
+@numba.vectorize(["float64(float64)"], cache=True)
+def jr_inverse_coefficient_d(t2):  # pragma: no cover (compiled)
+    return jr_inverse_coefficient(t2)
+
+
+@numba.njit(cache=True, inline="always")
+def log_rotation(R, out):
+    """out = Log(R) (eq. 5-6), norm in [0, pi]. Three regimes: the series near identity, eq. 5 in
+    the bulk (t / sin t times the skew part), and near pi the axis from the symmetric part
+    (R + R^T)/2 - cos t I = (1 - cos t) a a^T, its sign from the skew part (continuous): t / sin t
+    amplifies rounding in R by 1/sin t there (5e-13 at pi - 1e-3)."""
+    cos_t = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5))
+    sx = 0.5 * (R[2, 1] - R[1, 2])
+    sy = 0.5 * (R[0, 2] - R[2, 0])
+    sz = 0.5 * (R[1, 0] - R[0, 1])
+    sin_t = np.sqrt(sx * sx + sy * sy + sz * sz)
+    t = np.arctan2(sin_t, cos_t)  # better conditioned than arccos near 0 and pi
+    if t < SMALL_ANGLE:
+        f = 1.0 + t * t / 6.0 + 7.0 * t ** 4 / 360.0
+    elif t <= np.pi - NEAR_PI:
+        f = t / np.sin(t)
+    else:
+        # a a^T = ((R + R^T)/2 - cos t I) / (1 - cos t): the column of the largest diagonal entry
+        best, col = -1.0, 0
+        for q in range(3):
+            m = (R[q, q] - cos_t) / (1.0 - cos_t)
+            if m > best:
+                best, col = m, q
+        ax = np.empty(3)
+        for r in range(3):
+            ax[r] = (0.5 * (R[r, col] + R[col, r]) - (cos_t if r == col else 0.0)) / (1.0 - cos_t)
+        n = np.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        sign = ax[0] * sx + ax[1] * sy + ax[2] * sz
+        s = t / n if sign >= 0 else -t / n
+        out[0], out[1], out[2] = s * ax[0], s * ax[1], s * ax[2]
+        return
+    out[0], out[1], out[2] = f * sx, f * sy, f * sz
+
+
+@numba.guvectorize(["void(float64[:, :], float64[:])"], "(n,n)->(n)", cache=True)
+def log_rotations(R, out):  # pragma: no cover (compiled)
+    log_rotation(R, out)

@@ -22,10 +22,6 @@ def _kernels():
     return kernels
 
 
-# Log reads the axis from the symmetric part of R above pi - _NEAR_PI (see `log`).
-_NEAR_PI = 0.1
-
-
 def hat(w: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix of w (eq. 1): hat(a) @ b == cross(a, b)."""
     w = np.asarray(w, dtype=float)
@@ -65,43 +61,10 @@ def exp(phi: np.ndarray) -> np.ndarray:
 
 
 def log(R: np.ndarray) -> np.ndarray:
-    """Log: SO(3) -> R^3 (eq. 5, 6), the rotation vector with norm in [0, pi].
-
-    Three regimes: the series near identity, eq. 5 in the bulk, and near pi the axis
-    from R + R^T = 2 a a^T sin^2... (the symmetric part), with its sign taken from the
-    skew part so that the result is continuous.
-    """
+    """Log: SO(3) -> R^3 (eq. 5, 6), the rotation vector with norm in [0, pi], accurate near the
+    identity and near pi (vio_cli.geometry.kernels.log_rotation: the one implementation)."""
     R = np.asarray(R, dtype=float)
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    cos_t = np.clip((tr - 1.0) * 0.5, -1.0, 1.0)
-    skew = vee(R - np.swapaxes(R, -1, -2)) * 0.5  # = sin(t) * axis
-    sin_t = np.linalg.norm(skew, axis=-1)
-    t = np.arctan2(sin_t, cos_t)  # better conditioned than arccos near 0 and pi
-
-    small = t < _kernels().SMALL_ANGLE
-    # t / sin(t) amplifies rounding in R by 1/sin(t) (5e-13 at pi - 1e-3); the symmetric-part
-    # branch below is accurate to ~eps for any t > pi/2, so use it well before pi.
-    near_pi = t > np.pi - _NEAR_PI
-    # bulk and small angle: phi = t / sin(t) * skew
-    ts = np.where(small | near_pi, 1.0, t)
-    factor = np.where(small, 1.0 + t * t / 6.0 + 7.0 * t ** 4 / 360.0, ts / np.where(small | near_pi, 1.0, np.sin(ts)))
-    out = factor[..., None] * skew
-
-    if np.any(near_pi):
-        # R = I + sin t W + (1 - cos t) W^2 with W = hat(axis); W^2 = a a^T - I, so
-        # (R + R^T)/2 - cos t I = (1 - cos t) a a^T. Take the column of largest norm.
-        Rp = R[near_pi]
-        Ct = cos_t[near_pi]
-        M = 0.5 * (Rp + np.swapaxes(Rp, -1, -2)) - Ct[:, None, None] * np.eye(3)
-        M = M / (1.0 - Ct)[:, None, None]  # = a a^T
-        col = np.argmax(np.einsum("nii->ni", M), axis=-1)
-        axis = M[np.arange(len(col)), :, col]
-        axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-        # sign: skew part is sin(t) * axis, sin(t) > 0 when t < pi
-        sign = np.sign(np.einsum("ni,ni->n", axis, skew[near_pi]))
-        sign = np.where(sign == 0, 1.0, sign)
-        out[near_pi] = (sign * t[near_pi])[:, None] * axis
-    return out
+    return _kernels().log_rotations(R)
 
 
 def right_jacobian(phi: np.ndarray) -> np.ndarray:
@@ -113,25 +76,14 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
 
 
 def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
-    """Inverse right Jacobian (eq. 9-10): Log(Exp(phi) Exp(d)) ~ phi + Jr^-1(phi) d.
-
-    The coefficient of W^2 is 1/t^2 - (1 + cos t) / (2 t sin t); it is singular at
-    t = 2 pi but finite at pi (1/pi^2), so only the small-angle series is needed.
-    It is evaluated as 1/t^2 - 1 / (2 t tan(t/2)) (since (1 + cos t)/sin t = cot(t/2)),
-    which avoids the 0/0 of (1 + cos t)/sin t near pi (that form lost ~1e-9 at pi - 1e-9).
-    """
+    """Inverse right Jacobian (eq. 9-10): Log(Exp(phi) Exp(d)) ~ phi + Jr^-1(phi) d, as
+    I + W/2 + d W^2 (the coefficient d from vio_cli.geometry.kernels.jr_inverse_coefficient)."""
     phi = np.asarray(phi, dtype=float)
     t2 = np.einsum("...i,...i->...", phi, phi)
-    t = np.sqrt(t2)
-    small = t < _kernels().SMALL_ANGLE
-    ts = np.where(small, 1.0, t)
-    d = np.where(
-        small,
-        1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0,
-        1.0 / (ts * ts) - 1.0 / (2.0 * ts * np.tan(0.5 * ts)),
-    )
+    with np.errstate(invalid="ignore", divide="ignore"):  # compiled branches evaluated speculatively
+        d = _kernels().jr_inverse_coefficient_d(t2)
     W = hat(phi)
-    return np.eye(3) + 0.5 * W + d[..., None, None] * (W @ W)
+    return np.eye(3) + 0.5 * W + np.asarray(d)[..., None, None] * (W @ W)
 
 
 def normalize_rotation(R: np.ndarray) -> np.ndarray:

@@ -129,6 +129,10 @@ class TrajectoryConfig:
     length_m: float = 120.0  # circle, figure_eight: the duration follows from the path length
     duration_s: float = 30.0  # hover, fast_rotation
     max_duration_s: float | None = None  # cut any preset short (vio simulate --duration)
+    # the platform at rest, the IMU running, for this long before the motion starts (every EuRoC
+    # sequence starts so: the static initialisation's still period, the front end's zero parallax)
+    still_start_s: float = 0.0
+    start_ramp_s: float = 2.0  # s from rest to the preset's motion after a still start (smooth)
     center: tuple[float, float, float] = (0.0, 0.0, 1.5)  # m, world
     circle: CircleConfig = field(default_factory=CircleConfig)
     figure_eight: FigureEightConfig = field(default_factory=FigureEightConfig)
@@ -140,6 +144,7 @@ class TrajectoryConfig:
         if self.preset not in PRESETS:
             raise ValueError("preset", f"must be one of {', '.join(PRESETS)}; got {self.preset!r}")
         _positive(self, "length_m", "duration_s")
+        _non_negative(self, "still_start_s", "start_ramp_s")
         if self.max_duration_s is not None and not self.max_duration_s > 0:
             raise ValueError("max_duration_s", f"must be positive, got {self.max_duration_s}")
 
@@ -178,6 +183,11 @@ class CameraSimConfig:
     # between IMU samples as in real data (exercises the partial intervals of preintegration)
     time_offset_imu_periods: float = 0.37
     max_observations_per_frame: int = 50
+    # each track observed at a keyframe is still tracked at the next one (if still visible) with this
+    # probability, as a real front end loses features to blur, occlusion and appearance change; a lost
+    # landmark can be detected again later, as a new track (a new feature id). 1: tracks live while
+    # the landmark stays in view (the paper's scenario)
+    track_survival: float = 1.0
     # how a keyframe's free observation slots are filled from the newly visible landmarks:
     # "spread" takes, one at a time, the landmark farthest (in the image) from those already
     # observed, as a detector with a minimum feature distance does; new features then land where the
@@ -203,6 +213,8 @@ class CameraSimConfig:
         _non_negative(self, "border_margin_px", "time_offset_imu_periods")
         if min(self.resolution) <= 0:
             raise ValueError("resolution", f"must be positive [width, height], got {list(self.resolution)}")
+        if not 0 < self.track_survival <= 1:
+            raise ValueError("track_survival", f"must be in (0, 1], got {self.track_survival}")
         if self.max_observations_per_frame <= 0:
             raise ValueError("max_observations_per_frame", f"must be positive, got {self.max_observations_per_frame}")
         ratio = self.rate_hz / self.keyframe_rate_hz

@@ -7,6 +7,9 @@ landmarks.csv at its root).
     OUT/mav0/state_groundtruth_estimate0/data.csv   (IMU rate, true biases)
     OUT/tracks.csv  OUT/landmarks.csv  OUT/simulation.yaml (the resolved config and seed)
 
+A feature id in tracks.csv observes landmark `id % L` (L rows in landmarks.csv): the landmark's
+index itself unless camera.track_survival < 1 ended an earlier track of it (scenario.landmark_of).
+
 The folder is built beside OUT under a temporary name and renamed onto OUT at the end, so a
 failed or interrupted run leaves no half-written dataset.
 """
@@ -27,13 +30,14 @@ import yaml
 
 from vio_cli.data import CameraSensor, GroundTruth, ImuSamples, ImuSensor, Tracks, interpolate_groundtruth
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
+from vio_cli.geometry.rigid import gravity_vector
 from vio_cli.io.atomic import atomic_write_text, ensure_output_dir
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import is_asl_folder, write_asl_folder
 from vio_cli.io.tracks import format_tracks
 from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.imu_model import ImuStreams, simulate_imu
+from vio_cli.simulation.imu_model import ImuStreams, simulate_imu, white_noise
 from vio_cli.simulation.scenario import (
     Timeline,
     camera_clock,
@@ -63,13 +67,15 @@ class SimulatedDataset:
     camera_sensor: CameraSensor
     camera: MountedCamera
     room: Room
-    landmarks: np.ndarray  # (L,3) world; the landmark id is the row index
+    landmarks: np.ndarray  # (L,3) world; a track's landmark is feature_id % L (landmark_of)
     frame_t_ns: np.ndarray  # camera frames (cam0/data.csv)
     frame_R_WB: np.ndarray  # (F,3,3) true body orientation at the frames
     frame_p_WB: np.ndarray  # (F,3)
     keyframe_index: np.ndarray  # indices into the frames
     tracks: Tracks
     source: Path | None = None  # --from: the recording whose imu0 and ground truth are kept
+    # --from without a still start: imu0 and the ground truth are the recording's files, copied
+    recording_files_kept: bool = False
 
     @property
     def keyframe_t_ns(self) -> np.ndarray:
@@ -94,13 +100,13 @@ def _observe(config: SimulationConfig, camera: MountedCamera, R_WB, p_WB, landma
     cam = config.camera
     visible, uv = visible_landmarks(camera, R_WB, p_WB, landmarks, cam.min_depth, cam.border_margin_px)
     require_enough_visible(visible, cam.max_observations_per_frame, keyframe_t_s)
-    chosen = select_observations(visible, uv, cam.max_observations_per_frame, select_rng,
-                                 cam.new_feature_selection)
-    k, l = np.nonzero(chosen)  # row-major: sorted by keyframe, then landmark id
+    chosen, ids = select_observations(visible, uv, cam.max_observations_per_frame, select_rng,
+                                      cam.new_feature_selection, cam.track_survival)
+    k, l = np.nonzero(chosen)  # row-major: sorted by keyframe, then landmark
     obs = uv[k, l]
     if cam.pixel_noise:
         obs = obs + pixel_rng.standard_normal(obs.shape) * cam.pixel_noise_sigma
-    return Tracks(t_ns=keyframe_t_ns[k].astype(np.int64), feature_id=l.astype(np.int64), uv=obs)
+    return Tracks(t_ns=keyframe_t_ns[k].astype(np.int64), feature_id=ids[k, l], uv=obs)
 
 
 def simulate_dataset(config: SimulationConfig, seed: int = 0, progress: Progress | None = None) -> SimulatedDataset:
@@ -147,7 +153,7 @@ def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed:
                             progress: Progress | None = None) -> SimulatedDataset:
     """Keep a real recording's IMU and ground truth; synthesise landmarks on the walls (and floor and
     ceiling) of a box around the true trajectory and the tracks along it."""
-    for name in ("camera", "room", "render", "from_recording"):
+    for name in ("trajectory", "camera", "imu", "room", "render", "from_recording"):
         try:
             getattr(config, name).validate()
         except ValueError as exc:
@@ -161,6 +167,11 @@ def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed:
     if last <= first:
         raise InputError(recording.file("groundtruth"), "the ground truth does not overlap the IMU samples")
     imu_dt_ns = int(np.median(np.diff(imu.t_ns)))
+    still_s = config.trajectory.still_start_s
+    if still_s > 0:
+        imu, gt = prepend_still_start(imu, imu_sensor, gt, first, imu_dt_ns, still_s, config.imu.gravity,
+                                      _streams(seed)[0])
+        first = int(imu.t_ns[0])
     clock = camera_clock(config, first, last, imu_dt_ns)
     frame_t = clock["frame_t_ns"]
     if len(clock["keyframe_index"]) < 2:
@@ -184,7 +195,35 @@ def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed:
     return SimulatedDataset(config=config, seed=seed, imu=imu, imu_sensor=imu_sensor, groundtruth=gt,
                             camera_sensor=camera_sensor, camera=camera, room=room,
                             landmarks=landmarks, frame_t_ns=frame_t, frame_R_WB=frame_R, frame_p_WB=frame_p,
-                            keyframe_index=kf, tracks=tracks, source=Path(dataset))
+                            keyframe_index=kf, tracks=tracks, source=Path(dataset), recording_files_kept=still_s <= 0)
+
+
+def prepend_still_start(imu: ImuSamples, sensor: ImuSensor, gt: GroundTruth, first_ns: int, dt_ns: int,
+                        still_s: float, gravity: float, streams: ImuStreams) -> tuple[ImuSamples, GroundTruth]:
+    """The recording with `still_s` seconds at rest before `first_ns` (its first sample with ground
+    truth): the body held at the first ground-truth pose, velocity zero, biases the first ground
+    truth's, and IMU samples from the sensor model at rest (eq. 27-28:
+    gyro = b_g + noise, acc = R^T (-g_W) + b_a + noise, white noise of the recording's densities,
+    no bias walk over the still period)."""
+    keep_imu, keep_gt = imu.t_ns >= first_ns, gt.t_ns >= first_ns
+    n = int(round(still_s * 1e9 / dt_ns))
+    # on the IMU's clock, ending one period before its first kept sample (which is < dt after first_ns)
+    t = int(imu.t_ns[keep_imu][0]) - dt_ns * np.arange(n, 0, -1, dtype=np.int64)
+    at_first = interpolate_groundtruth(gt, np.array([first_ns]))
+    R0, bg, ba = at_first.R[0], at_first.bg[0], at_first.ba[0]
+    dt = dt_ns * 1e-9
+    gyro = bg + white_noise(sensor.gyro_noise_density, dt, n, True, streams.gyro_white)
+    acc = R0.T @ -gravity_vector(gravity) + ba + white_noise(sensor.acc_noise_density, dt, n, True, streams.acc_white)
+    imu = ImuSamples(t_ns=np.concatenate([t, imu.t_ns[keep_imu]]), gyro=np.vstack([gyro, imu.gyro[keep_imu]]),
+                     acc=np.vstack([acc, imu.acc[keep_imu]]))
+
+    def column(x, value):
+        return np.vstack([np.broadcast_to(value, (n, len(value))), x[keep_gt]])
+
+    gt = GroundTruth(t_ns=np.concatenate([t, gt.t_ns[keep_gt]]), p=column(gt.p, at_first.p[0]),
+                     q_wxyz=column(gt.q_wxyz, at_first.q_wxyz[0]), v=column(gt.v, np.zeros(3)),
+                     bg=column(gt.bg, bg), ba=column(gt.ba, ba))
+    return imu, gt
 
 
 # ----------------------------------------------------------------------------------------------- writing
@@ -266,7 +305,7 @@ def write_dataset(ds: SimulatedDataset, out_dir: str | Path, progress: Progress 
         # --from: the recording's IMU and ground truth, byte for byte
         layout = write_asl_folder(stage, ds.camera_sensor, ds.frame_t_ns, names, imu=ds.imu, imu_sensor=ds.imu_sensor,
                                   groundtruth=ds.groundtruth,
-                                  copy_recording=None if ds.source is None else open_dataset(ds.source),
+                                  copy_recording=open_dataset(ds.source) if ds.recording_files_kept else None,
                                   imu_comment="simulated IMU (vio simulate; paper Sec. VIII-A)",
                                   camera_comment="simulated camera (vio simulate)")
         atomic_write_text(stage / "tracks.csv", format_tracks(ds.tracks))

@@ -84,21 +84,33 @@ def visible_landmarks(camera: MountedCamera, R_WB: np.ndarray, p_WB: np.ndarray,
 
 
 def select_observations(visible: np.ndarray, uv: np.ndarray, max_per_frame: int, rng: np.random.Generator,
-                        new_feature_selection: str = "spread") -> np.ndarray:
-    """(K,L) selection of at most `max_per_frame` visible landmarks per keyframe.
+                        new_feature_selection: str = "spread",
+                        track_survival: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(K,L) selection of at most `max_per_frame` visible landmarks per keyframe, and (K,L) the feature
+    id of each selected observation.
 
-    Like a feature tracker: landmarks tracked in the previous keyframe are kept while visible, and the
-    free slots are filled from the newly visible ones, either "spread" (one at a time, the candidate
-    farthest in the image from every observation already chosen, ties broken at random: a detector's
-    minimum-distance mask, so new features appear where the scene enters the view and live long) or
-    "random" (uniformly; new features then start anywhere in the image and their tracks are short).
-    `uv` (K,L,2) are the landmarks' pixels.
+    Like a feature tracker: landmarks tracked in the previous keyframe are kept while visible (each
+    with probability `track_survival`), and the free slots are filled from the newly visible ones,
+    either "spread" (one at a time, the candidate farthest in the image from every observation already
+    chosen, ties broken at random: a detector's minimum-distance mask, so new features appear where
+    the scene enters the view and live long) or "random" (uniformly; new features then start anywhere
+    in the image and their tracks are short). `uv` (K,L,2) are the landmarks' pixels.
+
+    A feature id is the landmark's index while its first track lasts; a track lost to
+    `track_survival` ends, and a later detection of the same landmark is a new feature with id
+    landmark + L * (number of tracks of it lost so far): landmark_of(id, L) = id % L.
     """
     K, L = visible.shape
     chosen = np.zeros((K, L), dtype=bool)
+    generation = np.zeros(L, dtype=np.int64)
+    ids = np.zeros((K, L), dtype=np.int64)
     previous = np.zeros(L, dtype=bool)
     for k in range(K):
         keep = previous & visible[k]
+        if track_survival < 1:  # (no draw at 1: the paper's scenario stays bit for bit as before)
+            lost = keep & (rng.random(L) >= track_survival)
+            generation[lost] += 1
+            keep &= ~lost
         kept = np.flatnonzero(keep)
         if len(kept) > max_per_frame:
             kept = np.sort(rng.choice(kept, max_per_frame, replace=False))
@@ -111,8 +123,14 @@ def select_observations(visible: np.ndarray, uv: np.ndarray, max_per_frame: int,
             new = candidates[:n_new]
         chosen[k, kept] = True
         chosen[k, new] = True
+        ids[k] = np.arange(L) + L * generation
         previous = chosen[k]
-    return chosen
+    return chosen, ids
+
+
+def landmark_of(feature_id: np.ndarray, num_landmarks: int) -> np.ndarray:
+    """The landmark (row of landmarks.csv) a simulated feature id observes (select_observations)."""
+    return np.asarray(feature_id) % num_landmarks
 
 
 def farthest_first(candidates_uv: np.ndarray, taken_uv: np.ndarray, n: int) -> np.ndarray:

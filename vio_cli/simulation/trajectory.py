@@ -80,6 +80,36 @@ class Kinematics:
 
 
 @dataclass(frozen=True)
+class StillStart:
+    """A time warp s(t) that holds the platform at rest for `still_s` seconds, then brings it to the
+    preset's motion over `ramp_s` seconds: ds/dt = 0 before still_s, the smoothstep 3u^2 - 2u^3 of
+    u = (t - still_s) / ramp_s during the ramp, 1 after. ds/dt and d2s/dt2 are continuous, so the
+    acceleration (and the IMU's specific force) has no jump. The preset's motion is evaluated at s(t),
+    its derivatives by the chain rule: still exactly analytic."""
+
+    still_s: float = 0.0
+    ramp_s: float = 0.0
+
+    @property
+    def delay_s(self) -> float:
+        """t - s(t) once at full speed: how much longer the warped trajectory lasts."""
+        return self.still_s + 0.5 * self.ramp_s if self.still_s > 0 else 0.0
+
+    def warp(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, ds/dt, d2s/dt2) at t."""
+        t = np.asarray(t, dtype=float)
+        if self.still_s <= 0:
+            return t, np.ones_like(t), np.zeros_like(t)
+        T = self.ramp_s
+        u = np.clip((t - self.still_s) / T, 0.0, 1.0) if T > 0 else (t >= self.still_s).astype(float)
+        ramping = (u > 0) & (u < 1)
+        s = np.where(u >= 1, t - self.delay_s, T * (u ** 3 - 0.5 * u ** 4))
+        ds = 3 * u ** 2 - 2 * u ** 3
+        d2s = np.where(ramping, 6 * u * (1 - u) / T if T > 0 else 0.0, 0.0)
+        return s, ds, d2s
+
+
+@dataclass(frozen=True)
 class Trajectory:
     x: SinusoidSum
     y: SinusoidSum
@@ -88,19 +118,24 @@ class Trajectory:
     pitch: SinusoidSum
     roll: SinusoidSum
     duration_s: float
+    still_start: StillStart = StillStart()
 
     def kinematics(self, t: np.ndarray) -> Kinematics:
         t = np.asarray(t, dtype=float)
-        pos = [c.evaluate(t) for c in (self.x, self.y, self.z)]
-        yaw, dyaw, _ = self.yaw.evaluate(t)
-        pitch, dpitch, _ = self.pitch.evaluate(t)
-        roll, droll, _ = self.roll.evaluate(t)
+        s, ds, d2s = self.still_start.warp(t)
+        pos = [c.evaluate(s) for c in (self.x, self.y, self.z)]
+        yaw, dyaw, _ = self.yaw.evaluate(s)
+        pitch, dpitch, _ = self.pitch.evaluate(s)
+        roll, droll, _ = self.roll.evaluate(s)
+        # chain rule through s(t): v = p'(s) s', a = p''(s) s'^2 + p'(s) s''; the Euler rates scale by s'
+        p_s = np.stack([q[1] for q in pos], axis=-1)
+        p_ss = np.stack([q[2] for q in pos], axis=-1)
         return Kinematics(t=t,
                           p=np.stack([q[0] for q in pos], axis=-1),
-                          v=np.stack([q[1] for q in pos], axis=-1),
-                          a=np.stack([q[2] for q in pos], axis=-1),
+                          v=p_s * ds[..., None],
+                          a=p_ss * (ds ** 2)[..., None] + p_s * d2s[..., None],
                           R=euler_zyx_to_rotation(yaw, pitch, roll),
-                          omega=euler_zyx_rates_to_body_rate(pitch, roll, dyaw, dpitch, droll))
+                          omega=euler_zyx_rates_to_body_rate(pitch, roll, dyaw * ds, dpitch * ds, droll * ds))
 
     def pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R_WB, p_WB) at t."""
@@ -127,8 +162,8 @@ def _duration_for_length(xyz, length: float, nominal_speed: float) -> float:
 
 
 def build_trajectory(cfg: TrajectoryConfig) -> Trajectory:
-    """The preset of `cfg` as an analytic Trajectory (duration from length_m or duration_s, then
-    capped by max_duration_s)."""
+    """The preset of `cfg` as an analytic Trajectory (duration from length_m or duration_s, delayed
+    by a still start, then capped by max_duration_s)."""
     cx, cy, cz = cfg.center
     att = cfg.attitude
     two_pi = 2.0 * np.pi
@@ -167,6 +202,9 @@ def build_trajectory(cfg: TrajectoryConfig) -> Trajectory:
         yaw = SinusoidSum(0.0, r.mean_yaw_rate,
                           ((r.yaw_oscillation_amplitude, two_pi * r.yaw_oscillation_frequency_hz, 0.0),))
         duration = cfg.duration_s
+    still = StillStart(cfg.still_start_s, cfg.start_ramp_s)
+    duration += still.delay_s  # the still start delays the whole motion: the path stays length_m long
     if cfg.max_duration_s is not None:
         duration = min(duration, cfg.max_duration_s)
-    return Trajectory(x=x, y=y, z=z, yaw=yaw, pitch=pitch, roll=roll, duration_s=float(duration))
+    return Trajectory(x=x, y=y, z=z, yaw=yaw, pitch=pitch, roll=roll, duration_s=float(duration),
+                      still_start=still)

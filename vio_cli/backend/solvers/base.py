@@ -16,7 +16,7 @@ from typing import Sequence
 import gtsam
 import numpy as np
 
-from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.config import OptimizeConfig, RelinearizeThresholds
 from vio_cli.backend.graph import GraphBuilder, KeyframeFactors, KeyframeState
 
 
@@ -77,10 +77,14 @@ class Solver(ABC):
         """The final estimate of every keyframe, after the last add_keyframe."""
 
 
-def isam2_params(cfg: OptimizeConfig) -> gtsam.ISAM2Params:
-    """ISAM2Params from the config's isam2 section (also the fixed-lag smoother's)."""
+def isam2_params(cfg: OptimizeConfig, thresholds: RelinearizeThresholds | None = None) -> gtsam.ISAM2Params:
+    """ISAM2Params from the config's isam2 section (also the fixed-lag smoother's, with its own
+    relinearisation thresholds)."""
     params = gtsam.ISAM2Params()
-    params.setRelinearizeThreshold(cfg.isam2.relinearize_threshold)
+    per_type = gtsam.ISAM2ThresholdMap()
+    for symbol, vector in (thresholds or cfg.isam2.relinearize_threshold).vectors().items():
+        per_type.insert((symbol, np.asarray(vector, dtype=float)))
+    params.setRelinearizeThreshold(per_type)
     params.relinearizeSkip = cfg.isam2.relinearize_skip
     params.setFactorization(cfg.isam2.factorization)
     params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(cfg.isam2.wildfire_threshold))

@@ -38,7 +38,8 @@ class FixedLagSolver(Solver):
         kf_t = graph.keyframe_times
         # smoother timestamps in seconds since the first keyframe (float64: exact to ~1e-12 s)
         self.t_s = (kf_t - kf_t[0]) * 1e-9
-        self.smoother = gtsam.IncrementalFixedLagSmoother(self.lag, isam2_params(cfg))
+        self.smoother = gtsam.IncrementalFixedLagSmoother(
+            self.lag, isam2_params(cfg, cfg.fixed_lag.relinearize_threshold))
         n = graph.num_keyframes
         self.observed_at: list[list] = []  # (feature id, Track) observed at each keyframe
         self.first_in_window = 0

@@ -10,6 +10,7 @@ import time
 import gtsam
 import numpy as np
 
+from vio_cli.backend.config import RelinearizeThresholds
 from vio_cli.backend.factors import B, V, X
 from vio_cli.backend.graph import KeyframeFactors, KeyframeState
 from vio_cli.backend.solvers.base import FinalEstimate, KeyframeAdded, Solver, SolveStep, graph_of, isam2_params
@@ -40,6 +41,8 @@ class Isam2Solver(Solver):
         self._latest: KeyframeState | None = None
         # variables re-eliminated / relinearised per update (the cost drivers), time to read the newest
         self.reeliminated, self.relinearized, self.estimate_ms = [], [], []
+        self.frozen = gtsam.KeyList()  # keys of the keyframes behind the relinearisation window
+        self.num_frozen = 0  # keyframes in self.frozen
 
     def add_keyframe(self, update: KeyframeFactors) -> KeyframeAdded:
         i = update.index
@@ -54,6 +57,15 @@ class Isam2Solver(Solver):
         span = self.cfg.vision.max_track_span
         if span > 0 and i > 0:
             params.constrainedKeys = local_map_ordering(i, span)
+        window_s = self.cfg.isam2.relinearize_window_s
+        if window_s > 0:
+            kf_t = self.graph.keyframe_times
+            while kf_t[i] - kf_t[self.num_frozen] > window_s * 1e9:
+                for key in (X(self.num_frozen), V(self.num_frozen), B(self.num_frozen)):
+                    self.frozen.push_back(key)
+                self.num_frozen += 1
+            if self.num_frozen:
+                params.noRelinKeys = self.frozen
         graph = graph_of(update.factors)
         t0 = time.perf_counter()
         result = self.isam.update(graph, update.values, params)
@@ -83,14 +95,38 @@ class Isam2Solver(Solver):
         return self.isam.marginalCovariance(key)
 
     def finish(self) -> FinalEstimate:
-        est = self.isam.calculateEstimate()
         n = self.newest + 1
+        t0 = time.perf_counter()
+        if self.cfg.isam2.final_relinearizations > 0:
+            est, cov = self._relinearized_estimate(n)
+        else:
+            est = self.isam.calculateEstimate()
+            cov = np.array([self.isam.marginalCovariance(X(i)) for i in range(n)])
+        final_ms = (time.perf_counter() - t0) * 1e3
         states = [KeyframeState(est.atPose3(X(i)), np.asarray(est.atVector(V(i))), est.atConstantBias(B(i)))
                   for i in range(n)]
-        cov = np.array([self.isam.marginalCovariance(X(i)) for i in range(n)])
         return FinalEstimate(states, cov, est, stats=dict(variables_reeliminated=np.array(self.reeliminated),
                                                           variables_relinearized=np.array(self.relinearized),
-                                                          estimate_ms=np.array(self.estimate_ms)))
+                                                          estimate_ms=np.array(self.estimate_ms),
+                                                          final_estimate_ms=final_ms))
+
+    def _relinearized_estimate(self, n: int) -> tuple[gtsam.Values, np.ndarray]:
+        """isam2.final_relinearizations Gauss-Newton steps over iSAM2's whole graph from its estimate,
+        every factor relinearised, and the pose marginals: a fresh iSAM2 (the configured
+        factorization, threshold 0) given the whole graph at once is one batch elimination."""
+        factors = self.isam.getFactorsUnsafe()
+        graph = gtsam.NonlinearFactorGraph()
+        for k in range(factors.size()):
+            if factors.exists(k):  # the slots of removed factors are empty
+                graph.push_back(factors.at(k))
+        params = isam2_params(self.cfg, RelinearizeThresholds(0.0, 0.0, 0.0, 0.0, 0.0))
+        params.relinearizeSkip = 1
+        params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))  # back-substitute everything
+        batch = gtsam.ISAM2(params)
+        batch.update(graph, self.isam.calculateEstimate())
+        for _ in range(self.cfg.isam2.final_relinearizations - 1):
+            batch.update()
+        return batch.calculateEstimate(), np.array([batch.marginalCovariance(X(i)) for i in range(n)])
 
 
 SOLVER = Isam2Solver

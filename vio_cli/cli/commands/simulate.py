@@ -39,7 +39,8 @@ def _stage_progress(bars: ProgressBars, name: str):
 @click.option("--render", is_flag=True, help="Also render grayscale PNGs of the textured room (mav0/cam0/data/).")
 @click.option("--duration", type=float, default=None, help="Cut the trajectory to at most this many seconds.")
 @click.option("--from", "source", type=click.Path(exists=True, file_okay=False), default=None,
-              help="Keep this recording's imu0 and ground truth; synthesise only landmarks and tracks along it.")
+              help="Keep this recording's imu0 and ground truth (after trajectory.still_start_s at rest, if "
+                   "set); synthesise only landmarks and tracks along it.")
 def command(out_dir, config_path, overrides, seed, runs, render, duration, source):
     """Simulate a visual-inertial dataset (circle of 3 m with vertical oscillation, 120 m, by default).
 
@@ -81,5 +82,5 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
             duration_s = (int(ds.imu.t_ns[-1]) - int(ds.imu.t_ns[0])) * 1e-9
             console.print(f"{target}: {len(ds.imu)} IMU samples, {duration_s:.1f} s, {len(ds.frame_t_ns)} camera frames"
                           f"{' (rendered)' if config.render.enabled else ''}, {n_kf} keyframes, "
-                          f"{len(ds.tracks)} observations of {len(set(ds.tracks.feature_id.tolist()))} landmarks "
+                          f"{len(ds.tracks)} observations of {len(set(ds.tracks.feature_id.tolist()))} features "
                           f"(seed {run_seed})")
