@@ -92,7 +92,7 @@ class GraphBuilder:
         T_BC = np.asarray(problem.camera.T_BS, float)
         self._t_BC = T_BC[:3, 3]
         self.camera_centres: list[np.ndarray] = []  # per keyframe, at its initial estimate (baseline gate)
-        self.still_keyframes: list[int] = []  # keyframes given no-motion factors
+        self.num_still_keyframes = 0  # keyframes given no-motion factors
 
     @property
     def num_keyframes(self) -> int:
@@ -147,7 +147,7 @@ class GraphBuilder:
             dt = (self.keyframe_times[i] - self.keyframe_times[i - 1]) * 1e-9
             factors += [f, bias_random_walk_factor(i - 1, i, dt, self.problem.noise)]
             if self.is_still(i):
-                self.still_keyframes.append(i)
+                self.num_still_keyframes += 1
                 factors += no_motion_factors(i - 1, i, self.cfg.no_motion)
                 pose, vel = latest.pose, np.zeros(3)
         self.camera_centres.append(np.asarray(pose.translation()) + pose.rotation().matrix() @ self._t_BC)

@@ -94,6 +94,6 @@ def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn 
         timing_update_ms=np.array(steps_ms), pose_cov_newest=np.array(newest_cov),
         R_newest=np.array([q.rotation().matrix() for q in newest_pose]),
         p_newest=np.array([q.translation() for q in newest_pose]),
-        stats=dict(smart_factors=graph.num_vision_factors, keyframes=n, still_keyframes=len(graph.still_keyframes),
+        stats=dict(smart_factors=graph.num_vision_factors, keyframes=n, still_keyframes=graph.num_still_keyframes,
                    **graph.vision_summary(final.values),
                    covariance_ms=np.array(realtime_ms), **final.stats))
