@@ -45,7 +45,7 @@ isam2:
     velocity: 0.05       # m/s   (the IMU factor is linear in velocity)
     bias_acc: 0.05       # m/s^2 (and, to first order, eq. 44, in the biases)
     bias_gyro: 0.01      # rad/s
-  relinearize_skip: 1    # check for relinearisation every n-th update (10 measured faster with the window: see issue 12 note)
+  relinearize_skip: 10   # check for relinearisation every 10th update (1: every update, ~1.5-2x slower on real-scale streams)
   relinearize_window_s: 5.0  # relinearise the keyframes of the last 5 s only: relinearising one makes iSAM2
                          # re-eliminate every keyframe since, so this bounds each update (0 = no window)
   extra_iterations: 0    # further isam.update() calls per keyframe without new factors

@@ -147,15 +147,15 @@ def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
     5 s lag. The vehicle stands still for ~4 s: with the default parallax gate (5 px) no vision
     factor exists then, the real-time estimate dead-reckons metres away before take-off (full
     iSAM2's does too; its later smoothing repairs the past, a fixed-lag window cannot: measured
-    divergence). Without the gate the window stays anchored. Measured: ATE 0.055 m (0.036 m checking
-    relinearisation every 10th update only; full iSAM2, default setting: 0.051 m), final bias errors
-    5e-4 rad/s and 8e-3 m/s^2."""
+    divergence). Without the gate the window stays anchored. Measured: ATE 0.036 m (0.055 m checking
+    relinearisation at every update; full iSAM2, default setting: 0.051 m), final bias errors
+    5e-4 rad/s and 9e-3 m/s^2."""
     from vio_cli.simulation.dataset import simulate_from_recording
 
     ds = simulate_from_recording(euroc_v1_02_imu, SimulationConfig(), 0)
     res = optimize(problem_from_simulation(ds), fixed_lag_config("fixed_lag.lag_s=5", "vision.min_parallax_px=0"))
     a = accuracy(res, ds)
-    assert a["trans_rmse_m"] < 0.07
+    assert a["trans_rmse_m"] < 0.05
     assert a["bias_gyro_error"] < 1e-3 and a["bias_acc_error"] < 0.02
 
 

@@ -153,12 +153,13 @@ def test_indeterminant_system_names_the_variable(run30):
     cov[10] *= 1e40
     broken = replace(problem, pre=replace(problem.pre, cov=cov),
                      tracks=Tracks(tr.t_ns[keep], tr.feature_id[keep], tr.uv[keep]))
-    # with QR (the default) the unconstrained keyframe drifts off: caught by the limits
+    # with QR (the default) the keyframes after the break drift off: caught by the limits (measured at
+    # keyframe 31, 86 m/s; before issue 12's relinearisation window, at keyframe 10-12)
     with pytest.raises(BackendError) as err:
         optimize(broken, OptimizeConfig())
     msg = str(err.value)
     assert "\n" not in msg
-    assert re.match(r"keyframe 1[0-4] .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
+    assert re.match(r"keyframe (1\d|[2-4]\d) .*: the (velocity|gyro bias|accelerometer bias) ran away", msg)
     # Cholesky detects it as GTSAM's IndeterminantLinearSystemException
     cfg = load_config(OptimizeConfig, None, ["isam2.factorization=CHOLESKY", "vision.linearization_mode=HESSIAN"])
     with pytest.raises(BackendError) as err:
