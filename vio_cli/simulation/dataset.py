@@ -74,8 +74,11 @@ class SimulatedDataset:
     keyframe_index: np.ndarray  # indices into the frames
     tracks: Tracks
     source: Path | None = None  # --from: the recording whose imu0 and ground truth are kept
-    # --from without a still start: imu0 and the ground truth are the recording's files, copied
-    recording_files_kept: bool = False
+
+    @property
+    def recording_files_kept(self) -> bool:
+        """--from without a still start: imu0 and the ground truth are the recording's files, copied."""
+        return self.source is not None and self.config.trajectory.still_start_s <= 0
 
     @property
     def keyframe_t_ns(self) -> np.ndarray:
@@ -195,7 +198,7 @@ def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed:
     return SimulatedDataset(config=config, seed=seed, imu=imu, imu_sensor=imu_sensor, groundtruth=gt,
                             camera_sensor=camera_sensor, camera=camera, room=room,
                             landmarks=landmarks, frame_t_ns=frame_t, frame_R_WB=frame_R, frame_p_WB=frame_p,
-                            keyframe_index=kf, tracks=tracks, source=Path(dataset), recording_files_kept=still_s <= 0)
+                            keyframe_index=kf, tracks=tracks, source=Path(dataset))
 
 
 def prepend_still_start(imu: ImuSamples, sensor: ImuSensor, gt: GroundTruth, first_ns: int, dt_ns: int,
