@@ -150,7 +150,7 @@ def main() -> None:
     print("bench_frontend: python benchmarks/bench_frontend.py " + " ".join(sys.argv[1:]))
     print(f"config: detector {cfg.detection.detector}, max {cfg.detection.max_features} features, KLT "
           f"{cfg.tracking.win_size_gyro}x{cfg.tracking.win_size_gyro}/{cfg.tracking.max_level_gyro} levels with the "
-          f"gyro, reference {cfg.tracking.reference}, outliers {cfg.outliers.method}")
+          f"gyro, anchored to keyframes {cfg.tracking.anchor_keyframes}, outliers {cfg.outliers.method}")
     if (REAL / "mav0").is_dir():
         bench("real EuRoC V1_01 (standing MAV)", REAL, cfg, args.repeats, threads)
     else:

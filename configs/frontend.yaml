@@ -1,4 +1,4 @@
-# Front end (`vio track`) for EuRoC-like 752x480 global-shutter images at 20 Hz.
+# Front end (`vio track`): EuRoC-like 752x480 global-shutter images at 20 Hz, phone video up to 1080p.
 # Every key is spelled out; the defaults live in vio_cli/frontend/config.py (FrontendConfig).
 # Override on the command line with dotted keys, e.g. --set detection.max_features=200
 detection:
@@ -11,11 +11,14 @@ detection:
   fast_threshold: 15          # FAST intensity threshold (0-255)
   shi_tomasi_quality: 0.01    # goodFeaturesToTrack qualityLevel
   replenish_below: 0.9        # detect when fewer than this fraction of max_features are alive
+  blur_ratio: 0.6             # no detection on a frame less sharp than this times the recent median
+  blur_window: 15             #   (sharpness: variance of the Laplacian; the last blur_window frames)
+  min_features_when_blurred: 20  #   unless fewer features than this are alive
 tracking:
-  use_gyro: true              # predict features from the gyro rotation (infinite homography)
+  use_gyro: true              # use the gyro: predict features from its rotation (infinite homography),
+                              #   two-point RANSAC and rotation-free parallax (false: not at all)
   gyro_bias_source: static-start  # static-start | groundtruth | config
   gyro_bias: [0.0, 0.0, 0.0]  # rad/s, used by 'config' and when imu0 does not start still
-  reference: keyframe         # KLT template: keyframe (no drift between keyframes) | previous frame
   win_size: 21                # KLT window and pyramid levels without a gyro prediction ...
   max_level: 3
   win_size_gyro: 7            # ... and with one (only translation-induced motion is left)
@@ -24,14 +27,32 @@ tracking:
   epsilon: 0.03
   min_eigen_threshold: 0.0001
   forward_backward_px: 0.5    # drop a track whose backward KLT misses its start by more
+  anchor_keyframes: true      # KLT frame to frame; keyframe observations refined against the last keyframe
+  anchor_win_size: 7          #   window and pyramid levels of that refinement
+  anchor_levels: 1
+  anchor_max_shift_px: 2.0    #   a track the refinement moves more than this is dropped
+  anchor_keep_unrefined: true #   a track whose refinement fails keeps its frame-to-frame position
+  global_shift: true          # without the gyro: predict from the image's shift (phase correlation) ...
+  constant_velocity: true     #   or else from each feature's last image velocity
+  max_lost_frames: 2          # a track lost by KLT in view (blur) is re-tried this many frames from its last view,
+  min_lost_to_retry: 5        #   when a frame loses at least this many
+  min_lost_fraction_to_retry: 0.1  #   and this fraction of its tracks at once
+  detect_between_keyframes_below: 0.5  # detect between keyframes only below this fraction of max_features alive
+  static_max_motion_px: 1.5   # a track moving less than this while the scene moves more than
+  static_scene_motion_px: 40.0  #   this (image overlay, vehicle body) is dropped; 0: off
+  static_max_change: 3.0      # pixels changing by at most this (grey levels) over
+  static_frames: 8            #   this many consecutive frames in which the scene moved more than
+  static_min_motion_px: 3.0   #   this are static too; nothing is tracked or detected within
+  static_margin_px: 10.0      #   this distance of a static region
 outliers:
   method: two-point           # two-point (gyro rotation known) | five-point | none
-  threshold_px: 1.0           # distance to the epipolar line, undistorted pixels
+  threshold_px: 2.0           # distance to the epipolar line between frames, undistorted pixels
+  keyframe_threshold_px: 1.0  # ... and between keyframes (the back end's observations)
   confidence: 0.999           # five-point RANSAC
   max_iterations: 64          # two-point hypotheses
   min_points: 8               # fewer correspondences: no rejection
 keyframes:
-  min_parallax_px: 25.0       # median rotation-compensated displacement since the last keyframe
+  min_parallax_deg: 3.0       # median rotation-compensated bearing angle since the last keyframe
   min_tracked_fraction: 0.6   # or fewer of the last keyframe's tracks alive than this fraction
   max_time_gap_s: 3.0         # or this long since the last keyframe
   min_time_gap_s: 0.0
@@ -39,6 +60,8 @@ keyframes:
 image:
   stride: 1                   # every stride-th frame
   downscale: 1                # 1, 2 or 4: track on sub-sampled images
+  max_width_px: 1280          # wider images are sub-sampled further (2x, 4x); 0: never
+  skip_repeated: true         # skip a frame that is bit for bit the previous one (sent twice)
   clahe: false                # contrast-limited histogram equalisation (dark images)
   clahe_clip_limit: 3.0
   clahe_tiles: 8

@@ -47,7 +47,8 @@ def test_track_writes_tracks_and_stats(small_dataset, tmp_path):
     assert res.exit_code == 0, res.output
     tracks = read_tracks(out)
     stats = np.genfromtxt(out.with_name("frontend_stats.csv"), delimiter=",", names=True)
-    assert list(stats.dtype.names) == ["timestamp_ns", "tracked", "new", "rejected", "is_keyframe", "time_ms"]
+    assert list(stats.dtype.names) == ["timestamp_ns", "tracked", "new", "rejected", "is_keyframe", "time_ms",
+                                       "repeated"]
     assert len(stats) == N_FRAMES
     kf_times = set(stats["timestamp_ns"][stats["is_keyframe"] == 1].astype(np.int64).tolist())
     # max gap 0.2 s at 20 Hz: keyframes every 4 frames (0, 4, 8); rows only at keyframes

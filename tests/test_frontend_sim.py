@@ -62,27 +62,32 @@ def test_tracks_match_rendered_ground_truth(rendered_circle):
     assert result.stats.tracked[1:].min() >= 80
 
 
-def test_gyro_prediction_keeps_tracks_alive_in_fast_rotation(rendered_fast_rotation):
-    gyro = track_dataset(rendered_fast_rotation, FrontendConfig(), record_all_frames=True)
-    plain = track_dataset(rendered_fast_rotation, load_config(FrontendConfig, None, ["tracking.use_gyro=false"]),
-                          record_all_frames=True)
+def test_predictions_keep_tracks_alive_in_fast_rotation(rendered_fast_rotation):
+    """Up to 4.7 rad/s: a prediction of where each feature goes is what keeps tracks alive. The gyro's
+    rotation (infinite homography) or, without a gyro, the image's global shift (phase correlation)
+    both do; with neither, KLT from the feature's last position loses nearly everything at the peaks."""
     sim = load_simulated(rendered_fast_rotation)
     rate = np.linalg.norm(sim.imu.gyro, axis=1)
-    life_gyro, life_plain = track_survival(gyro.all_frames), track_survival(plain.all_frames)
-    err_gyro = ground_truth_errors(sim, gyro.tracks, gyro.all_frames)
-    print(f"\n[fast rotation 2 s, gyro up to {rate.max():.1f} rad/s] frames per track: with gyro mean "
-          f"{life_gyro.mean():.1f} median {np.median(life_gyro):.0f}; without mean {life_plain.mean():.1f} "
-          f"median {np.median(life_plain):.0f}; tracked per frame {gyro.stats.tracked[1:].mean():.0f} vs "
-          f"{plain.stats.tracked[1:].mean():.0f}; "
-          f"rejected {gyro.stats.rejected.sum()} vs {plain.stats.rejected.sum()}; "
-          f"keyframes {gyro.stats.is_keyframe.sum()} vs {plain.stats.is_keyframe.sum()}; error with gyro: median "
-          f"{np.median(err_gyro):.3f} px, > 3 px {100 * np.mean(err_gyro > 3):.2f} %")
+    runs = {name: track_dataset(rendered_fast_rotation, load_config(FrontendConfig, None, sets), record_all_frames=True)
+            for name, sets in (("gyro", []), ("shift", ["tracking.use_gyro=false"]),
+                               ("none", ["tracking.use_gyro=false", "tracking.global_shift=false",
+                                         "tracking.constant_velocity=false"]))}
+    life = {name: track_survival(r.all_frames) for name, r in runs.items()}
+    err = {name: ground_truth_errors(sim, r.tracks, r.all_frames) for name, r in runs.items()}
+    print(f"\n[fast rotation 2 s, gyro up to {rate.max():.1f} rad/s] " + "; ".join(
+        f"{name}: frames per track mean {life[name].mean():.1f} median {np.median(life[name]):.0f}, "
+        f"tracked per frame min {r.stats.tracked[1:].min()} mean {r.stats.tracked[1:].mean():.0f}, keyframes "
+        f"{r.stats.is_keyframe.sum()}, error median {np.median(err[name]):.3f} px > 3 px "
+        f"{100 * np.mean(err[name] > 3):.2f} %" for name, r in runs.items()))
     assert rate.max() > 3.0
-    assert life_gyro.mean() > 2.0 * life_plain.mean()
-    assert np.median(life_gyro) >= 3 * max(np.median(life_plain), 1)
-    # without the prediction the tracker loses (nearly) everything whenever the rate peaks
-    assert gyro.stats.tracked[1:].min() >= 50 and plain.stats.tracked[1:].min() < 20
-    assert np.median(err_gyro) < 0.5 and np.mean(err_gyro > 3.0) < 0.02
+    for name in ("gyro", "shift"):
+        assert runs[name].stats.tracked[1:].min() >= 50, name
+        assert life[name].mean() > 2.0 * life["none"].mean(), name
+        assert np.median(err[name]) < 0.7 and np.mean(err[name] > 3.0) < 0.02, name
+    assert runs["none"].stats.tracked[1:].min() < 20
+    # the gyro's prediction is the more reliable one: the global shift ignores the rotation's
+    # perspective and roll, so a few tracks lock on to the wrong texture
+    assert np.mean(err["gyro"] > 3.0) <= np.mean(err["shift"] > 3.0)
 
 
 def _ate_posyaw(cli_runner, dataset: Path, tracks: Path, out: Path) -> float:

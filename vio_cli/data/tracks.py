@@ -45,7 +45,7 @@ class FrontendStats:
     t_ns: np.ndarray
     tracked: np.ndarray  # tracks continued from the previous frame
     new: np.ndarray  # features detected
-    rejected: np.ndarray  # tracks dropped by the forward-backward check or RANSAC
+    rejected: np.ndarray  # tracks dropped by the forward-backward check, RANSAC or as static in the image
     is_keyframe: np.ndarray
     time_ms: np.ndarray  # processing time, image decoding excluded
     detect_ms: np.ndarray
@@ -53,6 +53,7 @@ class FrontendStats:
     reject_ms: np.ndarray
     keyframe_ms: np.ndarray
     decode_ms: np.ndarray
+    repeated: np.ndarray | None = None  # bool: the previous frame sent twice, skipped (None: not recorded)
 
     def __len__(self) -> int:
         return len(self.t_ns)

@@ -20,6 +20,12 @@ class DetectionConfig:
     shi_tomasi_quality: float = 0.01  # cv2.goodFeaturesToTrack qualityLevel
     # detect (only in cells short of features) when fewer than this fraction of max_features are alive
     replenish_below: float = 0.9
+    # no detection on a blurred frame: one whose sharpness (variance of the Laplacian) is below
+    # blur_ratio times the median of the last blur_window frames (0: detect on every frame) ...
+    blur_ratio: float = 0.6
+    blur_window: int = 15
+    # ... unless fewer than this many features are alive
+    min_features_when_blurred: int = 20
 
     def validate(self) -> None:
         if self.max_features < 1:
@@ -30,6 +36,12 @@ class DetectionConfig:
             raise ValueError("min_distance_px", "min_distance_px and border_px must be >= 0")
         if not 0 < self.replenish_below <= 1:
             raise ValueError("replenish_below", "must be in (0, 1]")
+        if not 0 <= self.blur_ratio < 1:
+            raise ValueError("blur_ratio", "must be in [0, 1)")
+        if self.blur_window < 3:
+            raise ValueError("blur_window", "must be at least 3")
+        if self.min_features_when_blurred < 0:
+            raise ValueError("min_features_when_blurred", "must be >= 0")
         if not 0 <= self.fast_threshold <= 255:
             raise ValueError("fast_threshold", "must be in [0, 255]")
 
@@ -43,10 +55,41 @@ class TrackingConfig:
     # ground-truth bias (a study mode); config = gyro_bias as given
     gyro_bias_source: Literal["static-start", "groundtruth", "config"] = "static-start"
     gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s
-    # KLT template: keyframe = match every frame against the last keyframe's image (no drift
-    # accumulates between keyframes; new features are then detected on keyframes only), previous =
-    # frame to frame
-    reference: Literal["keyframe", "previous"] = "keyframe"
+    # features are tracked frame to frame (KLT from the previous frame: survives fast motion, blur
+    # and appearance change, which matching against an older keyframe image does not); at each
+    # keyframe, the tracks seen at the last keyframe are refined against that keyframe's image
+    # (anchor_keyframes), so that no drift accumulates in what the back end sees
+    anchor_keyframes: bool = True
+    anchor_win_size: int = 7  # KLT window and pyramid levels of the refinement
+    anchor_levels: int = 1
+    anchor_max_shift_px: float = 2.0  # a track whose anchored position moves more than this is dropped
+    anchor_keep_unrefined: bool = True  # a track whose refinement fails keeps its frame-to-frame position
+    # without a gyro prediction, predict each feature from its image velocity over the last frame
+    # pair (the median one for new features): handheld turns move 20-60 px per frame
+    constant_velocity: bool = True
+    global_shift: bool = True
+    # a track KLT loses (blur, a fast turn) is re-tried from the image it was last seen in on up to
+    # this many following frames before it ends (0: a lost track ends at once)
+    max_lost_frames: int = 2
+    # ... when a frame loses at least this many and this fraction of its tracks in view at once
+    min_lost_to_retry: int = 5
+    min_lost_fraction_to_retry: float = 0.1
+    # features are detected on keyframes, and between keyframes only when fewer than this fraction
+    # of detection.max_features are alive (a fast turn emptied the image): a feature born between
+    # keyframes drifts frame to frame until the next keyframe anchors it (0: keyframes only)
+    detect_between_keyframes_below: float = 0.5
+    # a track that moves less than static_max_motion_px while the scene (the median track) moves
+    # more than static_scene_motion_px in the image is static in the image (a text overlay, the
+    # vehicle's body): dropped, and no feature is detected there again. 0 turns the check off
+    static_max_motion_px: float = 1.5
+    static_scene_motion_px: float = 40.0
+    # ... and pixels whose grey level changes by at most static_max_change over static_frames
+    # consecutive frames in which the scene moved more than static_min_motion_px (vio_cli.frontend.static);
+    # both regions, grown by static_margin_px, hold no feature
+    static_max_change: float = 3.0
+    static_frames: int = 8
+    static_min_motion_px: float = 3.0
+    static_margin_px: float = 10.0
     # pyramidal KLT without a rotation prediction (first frame pairs, no IMU, use_gyro false) ...
     win_size: int = 21
     max_level: int = 3
@@ -73,6 +116,25 @@ class TrackingConfig:
             raise ValueError("max_iterations", "max_iterations and epsilon must be positive")
         if self.forward_backward_px <= 0:
             raise ValueError("forward_backward_px", "must be positive")
+        if not 0 <= self.detect_between_keyframes_below <= 1:
+            raise ValueError("detect_between_keyframes_below", "must be in [0, 1]")
+        if not 0 <= self.min_lost_fraction_to_retry <= 1 or self.min_lost_to_retry < 1:
+            raise ValueError("min_lost_to_retry",
+                             "min_lost_to_retry must be >= 1, min_lost_fraction_to_retry in [0, 1]")
+        if self.max_lost_frames < 0:
+            raise ValueError("max_lost_frames", "must be >= 0")
+        if not 0 <= self.anchor_levels <= 8:
+            raise ValueError("anchor_levels", "must be in [0, 8]")
+        if self.anchor_win_size < 3 or self.anchor_win_size % 2 == 0:
+            raise ValueError("anchor_win_size", "must be an odd integer >= 3")
+        if self.anchor_max_shift_px <= 0:
+            raise ValueError("anchor_max_shift_px", "must be positive")
+        for key in ("static_max_motion_px", "static_scene_motion_px", "static_max_change", "static_min_motion_px",
+                    "static_margin_px"):
+            if getattr(self, key) < 0:
+                raise ValueError(key, "must be >= 0")
+        if self.static_frames < 1:
+            raise ValueError("static_frames", "must be at least 1")
 
 
 @dataclass(frozen=True)
@@ -80,14 +142,19 @@ class OutlierConfig:
     # two-point: translation-only RANSAC given the gyro rotation (falls back to five-point
     # for frames without IMU); five-point: cv2.findEssentialMat; none: keep all
     method: Literal["two-point", "five-point", "none"] = "two-point"
-    threshold_px: float = 1.0  # distance to the epipolar line (undistorted pixels)
+    # distance to the epipolar line (undistorted pixels) between consecutive frames (a gross-error
+    # filter: frame-to-frame KLT under blur and a rolling shutter is only good to a pixel or two) ...
+    threshold_px: float = 2.0
+    # ... and between consecutive keyframes, on the observations the back end gets
+    keyframe_threshold_px: float = 1.0
     confidence: float = 0.999
     max_iterations: int = 64  # two-point hypotheses, evaluated all at once
     min_points: int = 8  # below this, no rejection
 
     def validate(self) -> None:
-        if self.threshold_px <= 0:
-            raise ValueError("threshold_px", "must be positive")
+        for key in ("threshold_px", "keyframe_threshold_px"):
+            if getattr(self, key) <= 0:
+                raise ValueError(key, "must be positive")
         if not 0 < self.confidence < 1:
             raise ValueError("confidence", "must be in (0, 1)")
         if self.max_iterations < 1:
@@ -99,7 +166,9 @@ class OutlierConfig:
 @dataclass(frozen=True)
 class KeyframeConfig:
     # a frame becomes a keyframe when any of these holds (the first frame always is):
-    min_parallax_px: float = 25.0  # median rotation-compensated displacement since the last keyframe
+    # median rotation-compensated angle between a track's bearings now and at the last keyframe
+    # (degrees: the same at any resolution; 3 deg is 24 px at EuRoC's 458 px focal length)
+    min_parallax_deg: float = 3.0
     min_tracked_fraction: float = 0.6  # fraction of the last keyframe's tracks still alive drops below
     max_time_gap_s: float = 3.0  # time since the last keyframe exceeds
     min_time_gap_s: float = 0.0  # never two keyframes closer than this
@@ -107,8 +176,8 @@ class KeyframeConfig:
     min_track_keyframes: int = 2
 
     def validate(self) -> None:
-        if self.min_parallax_px <= 0:
-            raise ValueError("min_parallax_px", "must be positive")
+        if self.min_parallax_deg <= 0:
+            raise ValueError("min_parallax_deg", "must be positive")
         if not 0 <= self.min_tracked_fraction <= 1:
             raise ValueError("min_tracked_fraction", "must be in [0, 1]")
         if self.max_time_gap_s <= 0 or self.min_time_gap_s < 0 or self.min_time_gap_s >= self.max_time_gap_s:
@@ -121,6 +190,10 @@ class KeyframeConfig:
 class ImageConfig:
     stride: int = 1  # use every stride-th frame of cam0/data.csv
     downscale: int = 1  # track on images sub-sampled by this factor (1, 2 or 4); output stays full-resolution
+    # images wider than this are sub-sampled further (2x, 4x) before tracking; 0: never
+    max_width_px: int = 1280
+    # skip a frame that is bit for bit the previous one (sent twice by the camera app or driver)
+    skip_repeated: bool = True
     clahe: bool = False  # contrast-limited histogram equalisation, for dark images
     clahe_clip_limit: float = 3.0
     clahe_tiles: int = 8
@@ -131,6 +204,8 @@ class ImageConfig:
             raise ValueError("stride", "must be at least 1")
         if self.downscale not in (1, 2, 4):
             raise ValueError("downscale", "must be 1, 2 or 4")
+        if self.max_width_px < 0:
+            raise ValueError("max_width_px", "must be >= 0 (0: never sub-sample)")
         if self.clahe_clip_limit <= 0 or self.clahe_tiles < 1:
             raise ValueError("clahe_clip_limit", "clahe_clip_limit and clahe_tiles must be positive")
 

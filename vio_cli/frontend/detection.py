@@ -59,7 +59,7 @@ class FeatureDetector:
     def needs_detection(self, n_alive: int) -> bool:
         return n_alive < self.config.replenish_below * self.config.max_features
 
-    def _mask(self, existing_uv: np.ndarray, counts: np.ndarray) -> np.ndarray | None:
+    def _mask(self, existing_uv: np.ndarray, counts: np.ndarray, blocked: np.ndarray | None) -> np.ndarray | None:
         h, w = self.image_shape
         cols = self.config.grid_cols
         mask = np.zeros((h, w), dtype=np.uint8)
@@ -74,20 +74,23 @@ class FeatureDetector:
         mask[h - b:] = 0
         mask[:, :b] = 0
         mask[:, w - b:] = 0
+        if blocked is not None:
+            np.bitwise_and(mask, blocked, out=mask)
         radius = max(int(round(self.min_distance)), 1)
         for u, v in existing_uv:
             cv2.circle(mask, (int(round(u)), int(round(v))), radius, 0, thickness=-1)
         return mask
 
-    def detect(self, image: np.ndarray, existing_uv: np.ndarray) -> np.ndarray:
-        """New feature positions (M,2) float32, M <= max_features - len(existing_uv)."""
+    def detect(self, image: np.ndarray, existing_uv: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
+        """New feature positions (M,2) float32, M <= max_features - len(existing_uv); `blocked` (uint8,
+        the image's shape) is 0 where nothing may be detected (static features found there)."""
         cfg = self.config
         budget = cfg.max_features - len(existing_uv)
         if budget <= 0:
             return np.empty((0, 2), np.float32)
         counts = np.bincount(grid_cell_index(existing_uv, self.image_shape, cfg.grid_cols, cfg.grid_rows),
                              minlength=self.n_cells) if len(existing_uv) else np.zeros(self.n_cells, np.int64)
-        mask = self._mask(existing_uv, counts)
+        mask = self._mask(existing_uv, counts, blocked)
         if mask is None:
             return np.empty((0, 2), np.float32)
         if cfg.detector == "fast":

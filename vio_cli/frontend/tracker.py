@@ -1,29 +1,35 @@
-"""Gyro-aided KLT feature tracking with keyframe selection (the paper's front end, Sec. VIII-B1).
+"""Feature tracking with keyframe selection (the paper's front end, Sec. VIII-B1), built for real
+imagery: phones, blur, overlays, repeated frames, fast handheld turns.
 
-Per frame: predict every feature from the gyroscope rotation since the previous frame
-(infinite homography on undistorted points, re-distorted into the raw image), refine with
-pyramidal Lucas-Kanade from that guess against the template image (the last keyframe by
-default, so that no drift accumulates between keyframes), drop tracks failing a
-forward-backward check, reject outliers with RANSAC (2-point translation-only given the gyro
-rotation, or 5-point), decide whether the frame is a keyframe, and detect new features where
-tracks are missing (on keyframes, with the keyframe template). Only the keyframes'
-observations are output (tracks.csv), with feature ids stable along each track.
+Per frame: skip it if it repeats the previous image bit for bit; predict every feature (from the
+gyroscope rotation since the previous frame -- the infinite homography on undistorted points,
+re-distorted into the raw image -- or without a gyro from the image's global shift); refine with
+pyramidal Lucas-Kanade frame to frame; drop tracks failing a forward-backward check or RANSAC (2-point
+translation-only given the gyro rotation, or 5-point); keep the tracks a blurred frame lost for a
+re-try on the next frames; drop tracks static in the image (overlays, vehicle body); decide whether
+the frame is a keyframe (rotation-compensated parallax in degrees, surviving fraction, time); at a
+keyframe refine the observations against the last keyframe's image (no drift accumulates in what the
+back end sees) and hold them to a keyframe-to-keyframe epipolar check; detect new features where
+tracks are missing (not on blurred frames). Only the keyframes' observations are output
+(tracks.csv), with feature ids stable along each track. Images wider than image.max_width_px are
+tracked sub-sampled, with coordinates returned at full resolution.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Callable, Iterable
 
 import cv2
 import numpy as np
 
 from vio_cli.data import Frame, FrontendStats, GroundTruth, ImuSamples, Tracks, interpolate_groundtruth
-from vio_cli.frontend.config import FrontendConfig
+from vio_cli.frontend.config import FrontendConfig, ImageConfig
 from vio_cli.frontend.detection import FeatureDetector
 from vio_cli.frontend.gyro import body_orientations, camera_rotations_between, static_gyro_bias
 from vio_cli.frontend.outliers import five_point_ransac, two_point_ransac
+from vio_cli.frontend.static import StaticRegions
 from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.errors import InputError
 
@@ -35,7 +41,7 @@ class FrameReport:
     t_ns: int
     tracked: int  # tracks continued from the previous frame
     new: int  # features detected on this frame
-    rejected: int  # tracks dropped by the forward-backward check or RANSAC
+    rejected: int  # tracks dropped by the forward-backward check, RANSAC or as static in the image
     is_keyframe: bool
     time_ms: float  # processing time, image decoding excluded
     detect_ms: float
@@ -47,6 +53,7 @@ class FrameReport:
     feature_id: np.ndarray  # (N,)
     undistorted_uv: np.ndarray  # (N,2)
     is_new: np.ndarray  # (N,) bool
+    repeated: bool = False  # the same image as the previous frame (sent twice): skipped
 
 
 @dataclass(frozen=True)
@@ -62,14 +69,95 @@ class TrackingResult:
         return self.tracks.track_lengths()
 
 
+def processing_downscale(width: int, config: ImageConfig) -> int:
+    """The sub-sampling factor images are tracked at: image.downscale, or more (2, 4) when the image
+    is wider than image.max_width_px (a 1080p phone frame is tracked at 960 px: KLT and FAST cost
+    grows with the pixels, and the features' accuracy in full-resolution pixels stays sub-pixel)."""
+    factor = config.downscale
+    while config.max_width_px and width / factor > config.max_width_px and factor < 4:
+        factor *= 2
+    return factor
+
+
+def fit_rotation(f1: np.ndarray, f2: np.ndarray) -> np.ndarray:
+    """R_C1C2 of the pure rotation best explaining bearings f1 (in C1) seen as f2 (in C2), (N,3) each.
+
+    Kabsch: R_C2C1 = argmin sum |R f1 - f2|^2 from the SVD of sum f1 f2^T. Without a gyroscope,
+    this is the rotation taken out of the image motion before measuring parallax (translation
+    leaves the residual)."""
+    U, _, Vt = np.linalg.svd(f1.T @ f2)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R_C2C1 = Vt.T @ D @ U.T
+    return R_C2C1.T
+
+
+def parallax_deg(f1: np.ndarray, f2: np.ndarray, R_C1C2: np.ndarray) -> float:
+    """Median angle (degrees) between bearings f2 and f1 rotated into C2: the motion that rotation
+    does not explain, which is what triangulation needs. Angles, not pixels, so that one threshold
+    means the same at any resolution and focal length."""
+    g = f1 @ R_C1C2  # rows: R_C2C1 f1
+    sin = np.linalg.norm(np.cross(g, f2), axis=1)
+    return float(np.degrees(np.arcsin(np.clip(np.median(sin), 0.0, 1.0))))
+
+
+@dataclass
+class LiveTracks:
+    """The per-track state of the features being tracked (row i of every array is one track)."""
+
+    pts: np.ndarray  # (N,2) float32: in the image they were last seen in (processed-image raw coordinates)
+    ids: np.ndarray  # (N,) int64
+    uv: np.ndarray  # (N,2) undistorted, full resolution, where last seen
+    vel: np.ndarray  # (N,2) image velocity (processed px/s) over the last frame pair; NaN: unknown
+    kf_pts: np.ndarray  # (N,2) float32 position in the last keyframe's image; NaN: not seen there
+    kf_uv: np.ndarray  # (N,2) undistorted position at the last keyframe; NaN: not seen there
+    birth_pts: np.ndarray  # (N,2) float32 where the track was born (static-in-image check)
+    scene_path: np.ndarray  # (N,) how far the scene (the median track) moved in the image since, processed px
+
+    @classmethod
+    def empty(cls) -> "LiveTracks":
+        e2 = np.empty((0, 2))
+        return cls(np.empty((0, 2), np.float32), np.empty(0, np.int64), e2, e2, np.empty((0, 2), np.float32), e2,
+                   np.empty((0, 2), np.float32), np.empty(0))
+
+    @classmethod
+    def born(cls, pts: np.ndarray, ids: np.ndarray, uv: np.ndarray) -> "LiveTracks":
+        n = len(pts)
+        nan2 = np.full((n, 2), np.nan)
+        return cls(pts.astype(np.float32), ids.astype(np.int64), uv, nan2.copy(), nan2.astype(np.float32),
+                   nan2.copy(), pts.astype(np.float32), np.zeros(n))
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def select(self, keep: np.ndarray) -> "LiveTracks":
+        return LiveTracks(*(getattr(self, f.name)[keep] for f in fields(self)))
+
+    def concat(self, other: "LiveTracks") -> "LiveTracks":
+        return LiveTracks(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)])
+                            for f in fields(self)))
+
+
+@dataclass
+class LostTracks:
+    """Tracks that KLT lost on one frame (blur, a fast turn), re-tried on the next frames from the
+    image they were last seen in: a blurred frame loses tracks but does not end them."""
+
+    tracks: LiveTracks
+    image: np.ndarray  # the processed image they were last seen in
+    t_ns: int  # its time
+    R_then_cur: np.ndarray  # gyro rotation from then to the current frame (identity without a gyro)
+    have_gyro: bool
+    frames_lost: int = 0
+
+
 class FeatureTracker:
     """Frame-to-frame state of the front end. Feed frames in time order with `process`."""
 
     def __init__(self, camera: CameraModel, config: FrontendConfig, seed: int = 0):
         self.camera = camera
         self.config = config
-        self.downscale = config.image.downscale
         width, height = camera.resolution
+        self.downscale = processing_downscale(width, config.image)
         self.shape = (height // self.downscale, width // self.downscale)  # processed image (h, w)
         self.detector = FeatureDetector(config.detection, self.shape, 1.0 / self.downscale)
         self.clahe = (cv2.createCLAHE(clipLimit=config.image.clahe_clip_limit,
@@ -78,17 +166,21 @@ class FeatureTracker:
         self.rng = np.random.default_rng(seed)
         tc = config.tracking
         self._criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, tc.max_iterations, tc.epsilon)
-        # KLT template: the previous frame, or the last keyframe (then no drift accumulates between
-        # keyframes: every frame is matched against the same image, only the guess comes from the
-        # previous frame)
-        self.ref_image: np.ndarray | None = None
-        self.ref_pts = np.empty((0, 2), np.float32)  # features in ref_image (processed coordinates)
-        self.pts = np.empty((0, 2), np.float32)  # processed-image raw coordinates
-        self.ids = np.empty(0, np.int64)
-        self.uv = np.empty((0, 2))  # undistorted, full resolution
-        self.kf_uv = np.empty((0, 2))  # position at the last keyframe (NaN: born after it)
+        self.prev_image: np.ndarray | None = None  # the last processed frame (KLT template frame to frame)
+        self.prev_raw: np.ndarray | None = None  # its image as given (to recognise a frame sent twice)
+        self.prev_t: int | None = None
+        self.live = LiveTracks.empty()
+        self.lost: list[LostTracks] = []
+        # the last keyframe's image: the anchor each keyframe observation is refined against
+        self.kf_image: np.ndarray | None = None
+        self.static = StaticRegions(self.shape, tc.static_max_change, tc.static_frames,
+                                    tc.static_margin_px / self.downscale)
+        self.static_ids: set[int] = set()  # tracks found static in the image: none of their rows is output
+        self._hanning: np.ndarray | None = None
+        self.recent_sharpness: list[float] = []  # of the last processed frames (blur detection)
         self.next_id = 0
         self.R_kf_cur = np.eye(3)  # camera rotation from the last keyframe to now (gyro; identity if none)
+        self.have_gyro_since_keyframe = True
         self.n_at_keyframe = 0
         self.last_keyframe_t: int | None = None
 
@@ -106,48 +198,123 @@ class FeatureTracker:
             image = self.clahe.apply(image)
         return image
 
-    def _track(self, image: np.ndarray, R_prev_cur: np.ndarray | None):
-        """KLT from the reference image with the gyro guess, and a forward-backward check."""
+    def _klt(self, template: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray, win: int,
+             levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pyramidal KLT of p0 (template) into image from `guess`, with a forward-backward check:
+        (found, passed the check, positions)."""
         tc = self.config.tracking
-        n = len(self.pts)
-        if n == 0:
-            return np.zeros(0, bool), np.zeros(0, bool), self.pts
-        p0 = self.ref_pts.reshape(-1, 1, 2)
-        if R_prev_cur is not None and tc.use_gyro:
-            guess = self._to_processed(self.camera.distort(self.camera.rotate_undistorted(self.uv, R_prev_cur)))
-            win, levels = tc.win_size_gyro, tc.max_level_gyro
-        else:
-            guess = self.pts.copy()  # where the feature was in the previous frame
-            win, levels = tc.win_size, tc.max_level
-        guess = guess.reshape(-1, 1, 2)
+        if len(p0) == 0:
+            return np.zeros(0, bool), np.zeros(0, bool), np.empty((0, 2), np.float32)
         flags = cv2.OPTFLOW_USE_INITIAL_FLOW
-        p1, st, _ = cv2.calcOpticalFlowPyrLK(self.ref_image, image, p0, guess.copy(), winSize=(win, win),
+        p0 = p0.reshape(-1, 1, 2).astype(np.float32)
+        guess = guess.reshape(-1, 1, 2).astype(np.float32)
+        p1, st, _ = cv2.calcOpticalFlowPyrLK(template, image, p0, guess.copy(), winSize=(win, win),
                                              maxLevel=levels, criteria=self._criteria, flags=flags,
                                              minEigThreshold=tc.min_eigen_threshold)
         # backward from where the forward pass landed, undoing the predicted motion, so that a
         # wrong forward match does not get "confirmed" by starting next to the original point
         back_guess = (p1 - (guess - p0)).astype(np.float32)
-        p0_back, st_back, _ = cv2.calcOpticalFlowPyrLK(image, self.ref_image, p1, back_guess,
+        p0_back, st_back, _ = cv2.calcOpticalFlowPyrLK(image, template, p1, back_guess,
                                                        winSize=(win, win), maxLevel=levels,
                                                        criteria=self._criteria, flags=flags,
                                                        minEigThreshold=tc.min_eigen_threshold)
         p1 = p1.reshape(-1, 2)
         h, w = self.shape
         inside = (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1)
-        klt_ok = (st.ravel() == 1) & inside
+        found = (st.ravel() == 1) & inside
         fb_err = np.linalg.norm((p0_back - p0).reshape(-1, 2), axis=1)
-        fb_ok = klt_ok & (st_back.ravel() == 1) & (fb_err < tc.forward_backward_px / self.downscale)
-        return klt_ok, fb_ok, p1
+        ok = found & (st_back.ravel() == 1) & (fb_err < tc.forward_backward_px / self.downscale)
+        return found, ok, p1
 
-    def _reject(self, uv_prev: np.ndarray, uv_cur: np.ndarray, R_prev_cur: np.ndarray | None) -> np.ndarray:
+    def _predict(self, tracks: LiveTracks, template: np.ndarray, image: np.ndarray, R: np.ndarray | None,
+                 dt_s: float) -> tuple[np.ndarray, bool]:
+        """Where each of `tracks` (seen in `template`) should be in `image`, R (or None) being the gyro
+        rotation and dt_s the time between them: the infinite homography of R; without a gyro, the
+        image's global shift (phase correlation: robust to blur and to shifts of a hundred pixels), or
+        else each track's image velocity of its last frame pair (constant velocity). Returns (guess,
+        whether the gyro made it)."""
+        tc = self.config.tracking
+        if R is not None and tc.use_gyro:
+            return self._to_processed(self.camera.distort(self.camera.rotate_undistorted(tracks.uv, R))), True
+        if tc.global_shift:
+            return (tracks.pts + self._global_shift(template, image)).astype(np.float32), False
+        if not tc.constant_velocity:
+            return tracks.pts.copy(), False
+        vel = tracks.vel.copy()
+        known = ~np.isnan(vel[:, 0])
+        vel[~known] = np.median(vel[known], axis=0) if known.any() else 0.0
+        return (tracks.pts + vel * dt_s).astype(np.float32), False
+
+    def _reject(self, uv_prev: np.ndarray, uv_cur: np.ndarray, R_prev_cur: np.ndarray | None,
+                threshold_px: float) -> np.ndarray:
         oc = self.config.outliers
         if oc.method == "none" or len(uv_cur) == 0:
             return np.ones(len(uv_cur), dtype=bool)
         if oc.method == "two-point" and R_prev_cur is not None:
             focal = 0.5 * (self.camera.K[0, 0] + self.camera.K[1, 1])
             return two_point_ransac(self.camera.bearings(uv_prev), self.camera.bearings(uv_cur), R_prev_cur,
-                                    focal, oc, self.rng)
-        return five_point_ransac(uv_prev, uv_cur, self.camera.K, oc)
+                                    focal, oc, self.rng, threshold_px)
+        return five_point_ransac(uv_prev, uv_cur, self.camera.K, oc, threshold_px)
+
+    def _follow(self, tracks: LiveTracks, template: np.ndarray, image: np.ndarray, R: np.ndarray | None,
+                dt_s: float) -> tuple[LiveTracks, LiveTracks, int]:
+        """KLT `tracks` from `template` into `image` (R: gyro rotation between them, or None), then the
+        frame-to-frame epipolar check. Returns (followed, lost by KLT, rejected by RANSAC)."""
+        tc = self.config.tracking
+        guess, gyro = self._predict(tracks, template, image, R, dt_s)
+        win, levels = (tc.win_size_gyro, tc.max_level_gyro) if gyro else (tc.win_size, tc.max_level)
+        _, ok, p1 = self._klt(template, image, tracks.pts, guess, win, levels)
+        uv_cur = self.camera.undistort(self._to_full(p1[ok]))
+        inlier = self._reject(tracks.uv[ok], uv_cur, R, self.config.outliers.threshold_px)
+        keep = np.flatnonzero(ok)[inlier]
+        followed = tracks.select(keep)
+        followed.vel = (p1[keep] - followed.pts) / dt_s
+        followed.pts = p1[keep].astype(np.float32)
+        followed.uv = uv_cur[inlier]
+        # lost: KLT failed although the track should still be in view (blur, not leaving the image)
+        h, w = self.shape
+        m = tc.win_size // 2
+        in_view = (guess[:, 0] >= m) & (guess[:, 1] >= m) & (guess[:, 0] <= w - 1 - m) & (guess[:, 1] <= h - 1 - m)
+        return followed, tracks.select(~ok & in_view), int((~inlier).sum())
+
+    def _reject_static(self, moved: np.ndarray) -> int:
+        """Drop tracks that stay put in the image while the scene moves (a text overlay, the vehicle's
+        own body in view): they follow the camera, not the world, and would poison the back end. Their
+        place is blocked for detection from then on. Returns how many were dropped."""
+        tc = self.config.tracking
+        live = self.live
+        if tc.static_scene_motion_px <= 0 or len(live) == 0:
+            return 0
+        live.scene_path += float(np.median(moved)) if len(moved) else 0.0
+        drift = np.linalg.norm(live.pts - live.birth_pts, axis=1) * self.downscale
+        static = (live.scene_path * self.downscale > tc.static_scene_motion_px) & (drift < tc.static_max_motion_px)
+        if not static.any():
+            return 0
+        self.static.block_points(live.pts[static], self.detector.min_distance)
+        self.static_ids.update(live.ids[static].tolist())
+        self.live = live.select(~static)
+        return int(static.sum())
+
+    def _anchor_to_keyframe(self, image: np.ndarray) -> np.ndarray:
+        """Refine the positions of the tracks seen at the last keyframe against that keyframe's image,
+        from their frame-to-frame positions: frame-to-frame KLT survives fast motion and blur but
+        drifts, the keyframe template does not drift. Where the refinement fails (the appearance
+        changed too much since the keyframe) the frame-to-frame position stays; where it moves the
+        track by more than anchor_max_shift_px (drift or a wrong match) the track is dropped.
+        Returns the keep mask."""
+        tc = self.config.tracking
+        live = self.live
+        keep = np.ones(len(live), dtype=bool)
+        seen = np.flatnonzero(~np.isnan(live.kf_pts[:, 0]))
+        if not tc.anchor_keyframes or self.kf_image is None or len(seen) == 0:
+            return keep
+        _, ok, p1 = self._klt(self.kf_image, image, live.kf_pts[seen], live.pts[seen], tc.anchor_win_size,
+                              tc.anchor_levels)
+        shift = np.linalg.norm(p1 - live.pts[seen], axis=1) * self.downscale
+        good = ok & (shift < tc.anchor_max_shift_px)
+        live.pts[seen[good]] = p1[good]
+        keep[seen[(ok & ~good) if tc.anchor_keep_unrefined else ~good]] = False
+        return keep
 
     def _is_keyframe(self, t_ns: int) -> bool:
         kc = self.config.keyframes
@@ -158,75 +325,173 @@ class FeatureTracker:
             return False
         if dt >= kc.max_time_gap_s:
             return True
-        seen = ~np.isnan(self.kf_uv[:, 0])
+        live = self.live
+        seen = ~np.isnan(live.kf_uv[:, 0])
         if self.n_at_keyframe == 0:
-            return len(self.uv) > 0  # nothing was tracked at the last keyframe: start over now
-        if seen.sum() < kc.min_tracked_fraction * self.n_at_keyframe:
+            return len(live) > 0  # nothing was tracked at the last keyframe: start over now
+        if seen.sum() < max(kc.min_tracked_fraction * self.n_at_keyframe, 1):
             return True
-        if seen.sum() == 0:
-            return True
-        # parallax: displacement not explained by the rotation (which carries no depth information)
-        predicted = self.camera.rotate_undistorted(self.kf_uv[seen], self.R_kf_cur)
-        parallax = float(np.median(np.linalg.norm(self.uv[seen] - predicted, axis=1)))
-        return parallax >= kc.min_parallax_px
+        f1, f2 = self.camera.bearings(live.kf_uv[seen]), self.camera.bearings(live.uv[seen])
+        # parallax: displacement not explained by the rotation (which carries no depth information);
+        # the rotation from the gyro, else the best pure rotation between the two views
+        R = self.R_kf_cur if self.have_gyro_since_keyframe else fit_rotation(f1, f2)
+        return parallax_deg(f1, f2, R) >= kc.min_parallax_deg
+
+    def _repeats_previous(self, t_ns: int, image: np.ndarray) -> bool:
+        """The frame is the previous one sent twice (bit for bit the same image, as some phone apps
+        and drivers resend a frame): skipped. A camera that really stands still still shows sensor
+        noise; a noise-free render of one does not, so a repeat is never skipped past
+        keyframes.max_time_gap_s (the keyframe cadence of a still start is kept)."""
+        if not self.config.image.skip_repeated or self.prev_raw is None:
+            return False
+        since_keyframe = (t_ns - self.last_keyframe_t) * 1e-9 if self.last_keyframe_t is not None else 0.0
+        if since_keyframe >= self.config.keyframes.max_time_gap_s:
+            return False
+        return image.shape == self.prev_raw.shape and np.array_equal(image, self.prev_raw)
+
+    def _track_frame(self, t_ns: int, image: np.ndarray, R_prev_cur: np.ndarray | None) -> tuple[int, int]:
+        """Follow the live tracks (and re-try the lost ones) into `image`: (tracked, rejected)."""
+        tc = self.config.tracking
+        dt_s = max((t_ns - self.prev_t) * 1e-9, 1e-6)
+        n_before = len(self.live)
+        followed, lost, rejected = self._follow(self.live, self.prev_image, image, R_prev_cur, dt_s)
+        moved = np.linalg.norm(followed.vel, axis=1) * dt_s
+        still_lost = []
+        for group in self.lost:
+            if R_prev_cur is not None:
+                group.R_then_cur = group.R_then_cur @ R_prev_cur
+            else:
+                group.have_gyro = False
+            found, gone, bad = self._follow(group.tracks, group.image, image,
+                                            group.R_then_cur if group.have_gyro else None,
+                                            max((t_ns - group.t_ns) * 1e-9, 1e-6))
+            followed = followed.concat(found)
+            rejected += bad
+            group.frames_lost += 1
+            if len(gone) and group.frames_lost < tc.max_lost_frames:
+                group.tracks = gone
+                still_lost.append(group)
+        # re-trying costs a KLT call per group: worth it when a frame loses many tracks at once (blur)
+        if tc.max_lost_frames > 0 and len(lost) >= max(tc.min_lost_to_retry, tc.min_lost_fraction_to_retry * n_before):
+            still_lost.append(LostTracks(lost, self.prev_image, self.prev_t, np.eye(3), R_prev_cur is not None
+                                         or not tc.use_gyro))
+        self.lost = still_lost
+        self.live = followed
+        rejected += self._reject_static(moved)
+        if tc.static_scene_motion_px > 0:
+            moving = len(moved) > 0 and float(np.median(moved)) * self.downscale > tc.static_min_motion_px
+            self.static.update(image, moving)
+            inside = self.static.contains(self.live.pts)
+            if inside.any():
+                self.live = self.live.select(~inside)
+                rejected += int(inside.sum())
+        if R_prev_cur is not None:
+            self.R_kf_cur = self.R_kf_cur @ R_prev_cur
+        else:
+            self.have_gyro_since_keyframe = False
+        return len(self.live), rejected
+
+    def _is_blurred(self, image: np.ndarray) -> bool:
+        """Much less sharp than the recent frames (motion blur in a fast turn): features detected on
+        such a frame are smeared edges that die within a frame or two, so none are detected there.
+        Sharpness is the variance of the Laplacian on the half-resolution image, compared with the
+        median of the last detection.blur_window frames (relative: scenes differ in texture)."""
+        ratio = self.config.detection.blur_ratio
+        if ratio <= 0:
+            return False
+        sharpness = float(cv2.Laplacian(cv2.pyrDown(image), cv2.CV_32F).var())
+        recent = self.recent_sharpness
+        blurred = len(recent) >= 3 and sharpness < ratio * float(np.median(recent))
+        recent.append(sharpness)
+        del recent[:-self.config.detection.blur_window]
+        return blurred
+
+    def _global_shift(self, template: np.ndarray, image: np.ndarray) -> np.ndarray:
+        """The shift of `image` against `template` (processed px), by phase correlation on
+        quarter-resolution copies: robust to blur and to shifts of a hundred pixels, where a
+        constant-velocity guess fails (handheld shake reverses within a frame)."""
+        small = [cv2.resize(im, (im.shape[1] // 4, im.shape[0] // 4), interpolation=cv2.INTER_AREA).astype(np.float32)
+                 for im in (template, image)]
+        if self._hanning is None:
+            self._hanning = cv2.createHanningWindow((small[0].shape[1], small[0].shape[0]), cv2.CV_32F)
+        (dx, dy), _ = cv2.phaseCorrelate(small[0], small[1], self._hanning)
+        return np.array([dx, dy]) * 4.0
+
+    def _lost_positions(self) -> np.ndarray:
+        """Where the lost tracks were last seen (detection leaves room for them to come back)."""
+        if not self.lost:
+            return np.empty((0, 2), np.float32)
+        return np.vstack([g.tracks.pts for g in self.lost]).astype(np.float32)
 
     def process(self, t_ns: int, image: np.ndarray, R_prev_cur: np.ndarray | None) -> FrameReport:
         """One frame; R_prev_cur is the camera rotation from the previous processed frame (or None)."""
         t_start = time.perf_counter()
+        if self._repeats_previous(t_ns, image):
+            empty = np.empty((0, 2))
+            return FrameReport(t_ns=t_ns, tracked=0, new=0, rejected=0, is_keyframe=False,
+                               time_ms=(time.perf_counter() - t_start) * 1e3, detect_ms=0.0, track_ms=0.0,
+                               reject_ms=0.0, keyframe_ms=0.0, image=self.prev_image, raw_uv=empty,
+                               feature_id=np.empty(0, np.int64), undistorted_uv=empty, is_new=np.zeros(0, bool),
+                               repeated=True)
+        raw = image
         image = self.preprocess(image)
+        tc = self.config.tracking
         tracked = rejected = 0
-        track_ms = reject_ms = 0.0
-        if self.ref_image is not None:
-            t0 = time.perf_counter()
-            klt_ok, fb_ok, p1 = self._track(image, R_prev_cur)
-            uv_cur = self.camera.undistort(self._to_full(p1[fb_ok]))
-            t1 = time.perf_counter()
-            inlier = self._reject(self.uv[fb_ok], uv_cur, R_prev_cur)
-            t2 = time.perf_counter()
-            keep = np.flatnonzero(fb_ok)[inlier]
-            tracked = len(keep)
-            rejected = int(klt_ok.sum()) - tracked
-            self.pts = p1[keep].astype(np.float32)
-            self.ref_pts = self.ref_pts[keep]
-            self.ids = self.ids[keep]
-            self.uv = uv_cur[inlier]
-            self.kf_uv = self.kf_uv[keep]
-            if R_prev_cur is not None:
-                self.R_kf_cur = self.R_kf_cur @ R_prev_cur
-            track_ms, reject_ms = (t1 - t0) * 1e3, (t2 - t1) * 1e3
-        t3 = time.perf_counter()
+        t0 = time.perf_counter()
+        if self.prev_image is not None:
+            tracked, rejected = self._track_frame(t_ns, image, R_prev_cur)
+        t1 = time.perf_counter()
         is_keyframe = self._is_keyframe(t_ns)
-        t4 = time.perf_counter()
+        if is_keyframe and self.kf_image is not None:
+            # the back end sees keyframe observations only: anchor them to the last keyframe, and hold
+            # them to the tighter keyframe-to-keyframe epipolar check
+            keep = self._anchor_to_keyframe(image)
+            live = self.live
+            live.uv[keep] = self.camera.undistort(self._to_full(live.pts[keep]))
+            idx = np.flatnonzero(keep & ~np.isnan(live.kf_uv[:, 0]))
+            R = self.R_kf_cur if self.have_gyro_since_keyframe else None
+            inlier = self._reject(live.kf_uv[idx], live.uv[idx], R, self.config.outliers.keyframe_threshold_px)
+            keep[idx[~inlier]] = False
+            rejected += int((~keep).sum())
+            tracked -= int((~keep).sum())
+            self.live = live.select(keep)
+        t2 = time.perf_counter()
         n_new = 0
-        keyframe_reference = self.config.tracking.reference == "keyframe"
-        # with the keyframe as template, features are born on keyframes only (one template image)
-        if self.detector.needs_detection(len(self.pts)) and (is_keyframe or not keyframe_reference):
-            new_pts = self.detector.detect(image, self.pts)
+        blurred = self._is_blurred(image)
+        between = len(self.live) < tc.detect_between_keyframes_below * self.config.detection.max_features
+        if (self.detector.needs_detection(len(self.live)) and (is_keyframe or between)
+                and (not blurred or len(self.live) < self.config.detection.min_features_when_blurred)):
+            occupied = np.vstack([self.live.pts, self._lost_positions()])
+            new_pts = self.detector.detect(image, occupied, self.static.allowed)
             n_new = len(new_pts)
             if n_new:
-                self.pts = np.vstack([self.pts, new_pts]).astype(np.float32)
-                self.ids = np.concatenate([self.ids, np.arange(self.next_id, self.next_id + n_new)])
+                ids = np.arange(self.next_id, self.next_id + n_new)
                 self.next_id += n_new
-                self.uv = np.vstack([self.uv, self.camera.undistort(self._to_full(new_pts))])
-                self.kf_uv = np.vstack([self.kf_uv, np.full((n_new, 2), np.nan)])
-        t5 = time.perf_counter()
+                born = LiveTracks.born(new_pts, ids, self.camera.undistort(self._to_full(new_pts)))
+                self.live = self.live.concat(born)
+        t3 = time.perf_counter()
+        live = self.live
         if is_keyframe:
-            self.kf_uv = self.uv.copy()
-            self.n_at_keyframe = len(self.uv)
+            self.kf_image = image
+            live.kf_pts = live.pts.copy()
+            live.kf_uv = live.uv.copy()
+            for group in self.lost:  # not seen at this keyframe
+                group.tracks.kf_pts[:] = np.nan
+                group.tracks.kf_uv[:] = np.nan
+            self.n_at_keyframe = len(live)
             self.R_kf_cur = np.eye(3)
+            self.have_gyro_since_keyframe = True
             self.last_keyframe_t = t_ns
-        if is_keyframe or not keyframe_reference:
-            self.ref_image = image
-            self.ref_pts = self.pts.copy()
+        self.prev_image, self.prev_raw, self.prev_t = image, raw, t_ns
         t_end = time.perf_counter()
-        is_new = np.zeros(len(self.ids), dtype=bool)
+        is_new = np.zeros(len(live), dtype=bool)
         if n_new:
             is_new[-n_new:] = True
         return FrameReport(t_ns=t_ns, tracked=tracked, new=n_new, rejected=rejected, is_keyframe=is_keyframe,
-                           time_ms=(t_end - t_start) * 1e3, detect_ms=(t5 - t4) * 1e3, track_ms=track_ms,
-                           reject_ms=reject_ms, keyframe_ms=(t4 - t3) * 1e3, image=image,
-                           raw_uv=self._to_full(self.pts), feature_id=self.ids.copy(),
-                           undistorted_uv=self.uv.copy(), is_new=is_new)
+                           time_ms=(t_end - t_start) * 1e3, detect_ms=(t3 - t2) * 1e3, track_ms=(t1 - t0) * 1e3,
+                           reject_ms=0.0, keyframe_ms=(t2 - t1) * 1e3, image=image,
+                           raw_uv=self._to_full(live.pts), feature_id=live.ids.copy(),
+                           undistorted_uv=live.uv.copy(), is_new=is_new)
 
 
 def _concat_tracks(t: list[np.ndarray], ids: list[np.ndarray], uv: list[np.ndarray]) -> Tracks:
@@ -251,12 +516,14 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
 
     R_BC is cam0's rotation in the body (IMU) frame (T_BS[:3, :3]); with `imu` given (gyro bias
     already removed, see debias_gyro) and config.tracking.use_gyro, each frame's features are
-    predicted from the gyro rotation. frame_times_ns (all frames that may come) lets the gyro be
-    integrated once for the whole sequence instead of per frame pair.
+    predicted from the gyro rotation, and outlier rejection and parallax use it (with use_gyro
+    false the gyro is not used at all: the camera-IMU rotation may be unknown, see vio calibrate).
+    frame_times_ns (all frames that may come) lets the gyro be integrated once for the whole
+    sequence instead of per frame pair.
     """
     cv2.setNumThreads(config.opencv_threads)
     tracker = FeatureTracker(camera, config)
-    use_imu = imu is not None and R_BC is not None and len(imu) >= 2
+    use_imu = config.tracking.use_gyro and imu is not None and R_BC is not None and len(imu) >= 2
     t0 = time.perf_counter()
     orientation_at: dict[int, np.ndarray] = {}
     if use_imu and frame_times_ns is not None:
@@ -277,9 +544,11 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
                 R_prev_cur = camera_rotations_between(R_WB, R_BC)[0]
             gyro_ms += (time.perf_counter() - t0) * 1e3
         report = tracker.process(frame.t_ns, frame.image, R_prev_cur)
-        prev_t = frame.t_ns
         rows.append((report.t_ns, report.tracked, report.new, report.rejected, report.is_keyframe, report.time_ms,
-                     report.detect_ms, report.track_ms, report.reject_ms, report.keyframe_ms, frame.decode_ms))
+                     report.detect_ms, report.track_ms, report.reject_ms, report.keyframe_ms, frame.decode_ms,
+                     report.repeated))
+        if not report.repeated:  # a skipped frame: the next rotation is from the last processed one
+            prev_t = frame.t_ns
         if report.is_keyframe and len(report.feature_id):
             kf_t.append(np.full(len(report.feature_id), report.t_ns))
             kf_ids.append(report.feature_id)
@@ -297,8 +566,14 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
                           new=np.array(cols[2], np.int64), rejected=np.array(cols[3], np.int64),
                           is_keyframe=np.array(cols[4], bool), time_ms=np.array(cols[5]),
                           detect_ms=np.array(cols[6]), track_ms=np.array(cols[7]), reject_ms=np.array(cols[8]),
-                          keyframe_ms=np.array(cols[9]), decode_ms=np.array(cols[10]))
-    tracks = keep_long_tracks(_concat_tracks(kf_t, kf_ids, kf_uv), config.keyframes.min_track_keyframes)
+                          keyframe_ms=np.array(cols[9]), decode_ms=np.array(cols[10]),
+                          repeated=np.array(cols[11], bool))
+    tracks = _concat_tracks(kf_t, kf_ids, kf_uv)
+    # a track found static in the image (an overlay) was never a scene point, not even before it was found
+    tracks = tracks.select(~np.isin(tracks.feature_id, np.fromiter(tracker.static_ids, np.int64)))
+    # ... and rows inside a region found static later on (under an overlay) were corrupted by it
+    tracks = tracks.select(~tracker.static.contains(tracker._to_processed(camera.distort(tracks.uv))))
+    tracks = keep_long_tracks(tracks, config.keyframes.min_track_keyframes)
     all_frames = _concat_tracks(all_t, all_ids, all_uv) if record_all_frames else None
     return TrackingResult(tracks=tracks, stats=stats, all_frames=all_frames, gyro_ms=gyro_ms)
 

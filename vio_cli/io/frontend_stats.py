@@ -1,9 +1,10 @@
 """frontend_stats.csv, written by `vio track` beside tracks.csv: one row per processed frame,
 
-    timestamp_ns,tracked,new,rejected,is_keyframe,time_ms
+    timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated
 
-(tracks continued, features detected, tracks rejected, whether the frame became a keyframe, and the
-processing time in ms, image decoding excluded)."""
+(tracks continued, features detected, tracks rejected, whether the frame became a keyframe, the
+processing time in ms, image decoding excluded, and whether the frame repeated the previous one and
+was skipped). Files without the last column (written before it existed) are read too."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ import numpy as np
 from vio_cli.data import FrontendStats
 from vio_cli.io.atomic import atomic_write_text
 from vio_cli.io.csvtable import read_numeric_table
+from vio_cli.io.textfile import read_input_text
 
 STATS_FILE = "frontend_stats.csv"
-STATS_HEADER = "timestamp_ns,tracked,new,rejected,is_keyframe,time_ms"
+STATS_HEADER = "timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated"
 
 
 def stats_path_beside(tracks_path: str | Path) -> Path:
@@ -25,8 +27,9 @@ def stats_path_beside(tracks_path: str | Path) -> Path:
 
 def format_frontend_stats(stats: FrontendStats) -> str:
     lines = [STATS_HEADER]
-    for row in zip(stats.t_ns, stats.tracked, stats.new, stats.rejected, stats.is_keyframe, stats.time_ms):
-        lines.append(f"{int(row[0])},{int(row[1])},{int(row[2])},{int(row[3])},{int(row[4])},{row[5]:.3f}")
+    repeated = stats.repeated if stats.repeated is not None else np.zeros(len(stats), bool)
+    for row in zip(stats.t_ns, stats.tracked, stats.new, stats.rejected, stats.is_keyframe, stats.time_ms, repeated):
+        lines.append(f"{int(row[0])},{int(row[1])},{int(row[2])},{int(row[3])},{int(row[4])},{row[5]:.3f},{int(row[6])}")
     return "\n".join(lines) + "\n"
 
 
@@ -36,8 +39,10 @@ def write_frontend_stats(path: str | Path, stats: FrontendStats) -> None:
 
 def read_frontend_stats(path: str | Path) -> FrontendStats:
     """The columns of the file (the timing breakdown that is not written is NaN)."""
-    t, rest, _ = read_numeric_table(path, 6, header_prefix="timestamp_ns")
+    ncols = 7 if read_input_text(path).split("\n", 1)[0].strip() == STATS_HEADER else 6
+    t, rest, _ = read_numeric_table(path, ncols, header_prefix="timestamp_ns")
     nan = np.full(len(t), np.nan)
     return FrontendStats(t_ns=t, tracked=rest[:, 0].astype(np.int64), new=rest[:, 1].astype(np.int64),
                          rejected=rest[:, 2].astype(np.int64), is_keyframe=rest[:, 3] != 0, time_ms=rest[:, 4].copy(),
-                         detect_ms=nan, track_ms=nan, reject_ms=nan, keyframe_ms=nan, decode_ms=nan)
+                         detect_ms=nan, track_ms=nan, reject_ms=nan, keyframe_ms=nan, decode_ms=nan,
+                         repeated=rest[:, 5] != 0 if ncols == 7 else None)
