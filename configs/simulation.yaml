@@ -50,7 +50,9 @@ camera:
   resolution: [752, 480]         # width, height (px)
   focal_length: 315.0            # px
   principal_point: null          # [cu, cv] px; null = the image centre
-  distortion: [0.0, 0.0, 0.0, 0.0]   # radial-tangential k1, k2, p1, p2 of the rendered images
+  camera_model: pinhole          # pinhole (radial-tangential lens, EuRoC) | equidistant (fisheye, TUM-VI)
+  distortion: [0.0, 0.0, 0.0, 0.0]   # of the rendered images: k1, k2, p1, p2 (pinhole) | k1..k4 (equidistant)
+  max_observation_angle_deg: 70.0    # equidistant: tracks.csv keeps landmarks up to this far off the axis
   # camera pose in the body (IMU) frame, row-major 4x4 (cam0 T_BS): optical axis along body x
   T_BC: [0.0, 0.0, 1.0, 0.05,
          -1.0, 0.0, 0.0, 0.0,
@@ -59,6 +61,8 @@ camera:
   rate_hz: 20.0                  # camera frames (cam0/data.csv, rendered images)
   keyframe_rate_hz: 2.5          # tracks.csv (the paper's 2.5 Hz); rate_hz must be a multiple
   time_offset_imu_periods: 0.37  # camera clock offset (fraction of an IMU period): keyframes between IMU samples
+  # s: cam0/data.csv, PNG names and tracks.csv = true mid-exposure time + this (imu0, ground truth: true)
+  clock_offset_s: 0.0
   max_observations_per_frame: 50
   new_feature_selection: spread  # spread (farthest from the tracked ones: long tracks) | random
   pixel_noise_sigma: 1.0         # px, isotropic Gaussian
@@ -74,12 +78,22 @@ room:                            # axis-aligned box; the landmarks lie on its wa
   landmark_seed: 0               # the map and texture; the same for every --seed (as the paper's Monte Carlo)
 render:
   enabled: false                 # vio simulate --render
+  texture: procedural            # procedural (noise + shapes) | photographic (scikit-image's bundled photos)
   texel_size: 0.01               # m per texture pixel
+  photo_tile_size: 2.0           # m, photographic: wall covered by one photo (scaled 1-1.5x, cropped)
   texture_contrast: 1.0          # scales the texture around mid-grey
   noise_amplitude: 28.0          # grey levels (std) of the multi-scale noise background
   finest_noise_scale: 0.04       # m, smallest octave of the noise (1 m ... 4 cm)
   shapes_per_m2: 14.0            # random discs, triangles, quadrilaterals of 3-40 cm on the noise
   png_compression: 3             # 0-9
+  # sensor effects, all off by default (applied in this order)
+  blur_exposure_s: 0.0           # motion blur: exposure (s) along the true motion, stamped mid-exposure; 0 = off
+  blur_samples: 8                # sub-frame renders averaged over the exposure
+  noise_shot_sigma: 0.0          # grey levels (std) of the shot noise at mid-grey (Poisson; ~ sqrt(intensity))
+  noise_read_sigma: 0.0          # grey levels (std) of the Gaussian read noise
+  vignetting: 0.0                # s in 1 - s + s cos^4(angle off the axis): 0 = none, 1 = the cos^4 law
+  gain_amplitude: 0.0            # exposure changes: gain exp(a sin(2 pi t / period + phase)); 0 = constant
+  gain_period_s: 4.0             # s, period of the exposure changes
 from_recording:                  # vio simulate --from DATASET
   # EuRoC V1_01 cam0 T_BS (VI-Sensor)
   T_BC: [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975,

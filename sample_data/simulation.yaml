@@ -71,11 +71,13 @@ config:
     - 240
     focal_length: 157.5
     principal_point: null
+    camera_model: pinhole
     distortion:
     - -0.12
     - 0.015
     - 0.0002
     - -0.0001
+    max_observation_angle_deg: 70.0
     T_BC:
     - 0.0
     - 0.0
@@ -96,6 +98,7 @@ config:
     rate_hz: 10.0
     keyframe_rate_hz: 2.5
     time_offset_imu_periods: 0.37
+    clock_offset_s: 0.0
     max_observations_per_frame: 50
     track_survival: 1.0
     new_feature_selection: spread
@@ -112,12 +115,21 @@ config:
     landmark_seed: 0
   render:
     enabled: true
+    texture: procedural
     texel_size: 0.01
+    photo_tile_size: 2.0
     texture_contrast: 1.0
     noise_amplitude: 0.0
     finest_noise_scale: 0.04
     shapes_per_m2: 6.0
     png_compression: 6
+    blur_exposure_s: 0.0
+    blur_samples: 8
+    noise_shot_sigma: 0.0
+    noise_read_sigma: 0.0
+    vignetting: 0.0
+    gain_amplitude: 0.0
+    gain_period_s: 4.0
   from_recording:
     T_BC:
     - 0.0148655429818

@@ -114,6 +114,10 @@ class CameraModel:
 
     @property
     def has_distortion(self) -> bool:
+        """Whether the lens moves points off their pinhole pixels: an equidistant (fisheye) lens always
+        does (r = f theta, not f tan theta, even with k1..k4 = 0)."""
+        if self.distortion_model == "equidistant":
+            return True
         return self.distortion_model != "none" and bool(np.any(self.distortion != 0.0))
 
     @functools.cached_property

@@ -17,6 +17,8 @@ from typing import Literal
 from vio_cli.geometry.rigid import rigid_transform_problem
 
 PRESETS = ("circle", "figure_eight", "hover", "fast_rotation")
+CAMERA_MODELS = ("pinhole", "equidistant")
+TEXTURES = ("procedural", "photographic")
 
 # camera optical axis (z_C) along body x, image x_C along -y_B, image y_C along -z_B (image down):
 # the camera looks radially outward when the body's x axis points away from the circle's centre.
@@ -174,14 +176,26 @@ class CameraSimConfig:
     resolution: tuple[int, int] = (752, 480)  # width, height
     focal_length: float = 315.0  # px (fu = fv)
     principal_point: tuple[float, float] | None = None  # px; null = the image centre
-    # radial-tangential [k1, k2, p1, p2] of the rendered images (cam0/sensor.yaml); tracks stay undistorted
+    # the lens of the rendered images: "pinhole" with radial-tangential distortion (EuRoC), or
+    # "equidistant" (fisheye, TUM-VI: r = f theta (1 + k1 theta^2 + ... + k4 theta^8)); in cam0/sensor.yaml
+    # both are camera_model: pinhole with distortion_model radial-tangential or equidistant
+    camera_model: Literal["pinhole", "equidistant"] = "pinhole"
+    # [k1, k2, p1, p2] (pinhole) or [k1, k2, k3, k4] (equidistant) of the rendered images; tracks stay undistorted
     distortion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    # equidistant only: landmarks farther than this off the optical axis are not observed in tracks.csv.
+    # Its undistorted pinhole pixels grow as tan(angle) (infinite at 90 deg), so a fisheye's periphery
+    # is kept up to this angle, even where the pixels fall outside the image rectangle
+    max_observation_angle_deg: float = 70.0
     T_BC: tuple[float, ...] = DEFAULT_T_BC  # camera in the body (IMU) frame, row-major 4x4 (= cam0 T_BS)
     rate_hz: float = 20.0  # camera frames (cam0/data.csv, rendered images)
     keyframe_rate_hz: float = 2.5  # tracks.csv; rate_hz must be an integer multiple
     # the camera clock is offset from the IMU clock by this fraction of an IMU period, so keyframes fall
     # between IMU samples as in real data (exercises the partial intervals of preintegration)
     time_offset_imu_periods: float = 0.37
+    # the camera's clock runs this far ahead of the IMU's (s), for calibration tests: cam0/data.csv, the PNG
+    # names and tracks.csv carry the true mid-exposure time + clock_offset_s; imu0 and the ground truth
+    # stay on the IMU clock (the true times), so a calibrator has to find the offset
+    clock_offset_s: float = 0.0
     max_observations_per_frame: int = 50
     # each track observed at a keyframe is still tracked at the next one (if still visible) with this
     # probability, as a real front end loses features to blur, occlusion and appearance change; a lost
@@ -221,6 +235,12 @@ class CameraSimConfig:
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("rate_hz", f"must be an integer multiple of keyframe_rate_hz ({self.keyframe_rate_hz})"
                                         f", got {self.rate_hz}")
+        if self.camera_model not in CAMERA_MODELS:
+            raise ValueError("camera_model", f"must be one of {', '.join(CAMERA_MODELS)}; got {self.camera_model!r}")
+        if not 0 < self.max_observation_angle_deg < 90:
+            raise ValueError("max_observation_angle_deg", f"must be in (0, 90), got {self.max_observation_angle_deg}")
+        if not abs(self.clock_offset_s) < 1.0:
+            raise ValueError("clock_offset_s", f"must be within (-1, 1) s, got {self.clock_offset_s}")
         if self.time_offset_imu_periods >= 1:
             raise ValueError("time_offset_imu_periods", f"must be in [0, 1), got {self.time_offset_imu_periods}")
         check_rigid(self.T_BC, "T_BC")
@@ -246,17 +266,45 @@ class RoomConfig:
 
 @dataclass(frozen=True)
 class RenderConfig:
+    """The rendered images: the room's texture and the optional imaging effects (all off by default;
+    they are applied in the order light reaches the sensor: motion blur, vignetting, exposure gain,
+    shot and read noise, then 8-bit quantisation)."""
+
     enabled: bool = False  # vio simulate --render
+    # "procedural" (value noise and random shapes) or "photographic" (scikit-image's bundled photos)
+    texture: Literal["procedural", "photographic"] = "procedural"
     texel_size: float = 0.01  # m per texture pixel
+    photo_tile_size: float = 2.0  # m, photographic: each photo covers about this much wall (scaled +-25 %)
     texture_contrast: float = 1.0  # scales the texture around mid-grey
     noise_amplitude: float = 28.0  # grey levels (std) of the multi-scale noise background
     finest_noise_scale: float = 0.04  # m, the smallest octave of the noise (larger: smoother, smaller PNGs)
     shapes_per_m2: float = 14.0  # random discs, triangles, quadrilaterals of 3-40 cm
     png_compression: int = 3  # 0-9 (cv2.IMWRITE_PNG_COMPRESSION)
+    # motion blur: each image averages blur_samples renders spread evenly over an exposure of
+    # blur_exposure_s along the true motion; its timestamp is the middle of the exposure. 0: no blur
+    blur_exposure_s: float = 0.0
+    blur_samples: int = 8
+    # sensor noise in grey levels: shot noise (Poisson in the collected electrons; its std is
+    # noise_shot_sigma at mid-grey 128 and scales with sqrt(intensity)) and Gaussian read noise. 0: none
+    noise_shot_sigma: float = 0.0
+    noise_read_sigma: float = 0.0
+    # vignetting: the brightness falls off as 1 - s + s cos^4(angle off the optical axis); s = vignetting
+    vignetting: float = 0.0
+    # exposure changes: per-frame gain exp(a sin(2 pi t / period + phase)) (a = gain_amplitude, the phase
+    # from --seed): smooth brightness changes over time, as an auto-exposure. 0: constant gain
+    gain_amplitude: float = 0.0
+    gain_period_s: float = 4.0
 
     def validate(self) -> None:
-        _positive(self, "texel_size", "texture_contrast", "finest_noise_scale")
-        _non_negative(self, "noise_amplitude", "shapes_per_m2")
+        if self.texture not in TEXTURES:
+            raise ValueError("texture", f"must be one of {', '.join(TEXTURES)}; got {self.texture!r}")
+        _positive(self, "texel_size", "texture_contrast", "finest_noise_scale", "photo_tile_size", "gain_period_s")
+        _non_negative(self, "noise_amplitude", "shapes_per_m2", "blur_exposure_s", "noise_shot_sigma",
+                      "noise_read_sigma", "gain_amplitude")
+        if self.blur_samples < 1:
+            raise ValueError("blur_samples", f"must be >= 1, got {self.blur_samples}")
+        if not 0 <= self.vignetting <= 1:
+            raise ValueError("vignetting", f"must be in [0, 1], got {self.vignetting}")
         if not 0 <= self.png_compression <= 9:
             raise ValueError("png_compression", f"must be in 0..9, got {self.png_compression}")
 
@@ -303,3 +351,6 @@ class SimulationConfig:
         r = self.room
         if not r.floor_z < c[2] < r.ceiling_z:
             raise ValueError("trajectory.center", f"z = {c[2]} is outside the room ({r.floor_z}..{r.ceiling_z})")
+        if self.render.blur_exposure_s >= 1.0 / self.camera.rate_hz:
+            raise ValueError("render.blur_exposure_s", f"= {self.render.blur_exposure_s} s is not shorter than the "
+                                                       f"frame period (camera.rate_hz = {self.camera.rate_hz})")

@@ -10,6 +10,10 @@ landmarks.csv at its root).
 A feature id in tracks.csv observes landmark `id % L` (L rows in landmarks.csv): the landmark's
 index itself unless camera.track_survival < 1 ended an earlier track of it (scenario.landmark_of).
 
+Clocks: imu0/data.csv and the ground truth are on the IMU clock (the true times); cam0/data.csv, the
+PNG names and tracks.csv on the camera clock: a frame's true mid-exposure time + camera.clock_offset_s
+(0 by default: one clock). In memory, frame_t_ns are the true times and frame_stamp_ns the camera's.
+
 The folder is built beside OUT under a temporary name and renamed onto OUT at the end, so a
 failed or interrupted run leaves no half-written dataset.
 """
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import os
 import shutil
 import tempfile
@@ -41,6 +46,7 @@ from vio_cli.simulation.imu_model import ImuStreams, simulate_imu, white_noise
 from vio_cli.simulation.scenario import (
     Timeline,
     camera_clock,
+    clock_offset_ns,
     make_timeline,
     require_enough_visible,
     require_inside_room,
@@ -68,11 +74,11 @@ class SimulatedDataset:
     camera: MountedCamera
     room: Room
     landmarks: np.ndarray  # (L,3) world; a track's landmark is feature_id % L (landmark_of)
-    frame_t_ns: np.ndarray  # camera frames (cam0/data.csv)
+    frame_t_ns: np.ndarray  # camera frames, true mid-exposure times (IMU clock)
     frame_R_WB: np.ndarray  # (F,3,3) true body orientation at the frames
     frame_p_WB: np.ndarray  # (F,3)
     keyframe_index: np.ndarray  # indices into the frames
-    tracks: Tracks
+    tracks: Tracks  # on the camera clock (frame_stamp_ns), as tracks.csv
     source: Path | None = None  # --from: the recording whose imu0 and ground truth are kept
 
     @property
@@ -83,6 +89,33 @@ class SimulatedDataset:
     @property
     def keyframe_t_ns(self) -> np.ndarray:
         return self.frame_t_ns[self.keyframe_index]
+
+    @property
+    def frame_stamp_ns(self) -> np.ndarray:
+        """The frames' timestamps on the camera clock (cam0/data.csv, tracks.csv): true + clock offset."""
+        return self.frame_t_ns + clock_offset_ns(self.config)
+
+    @functools.cached_property
+    def _trajectory(self):
+        return build_trajectory(self.config.trajectory)
+
+    def body_poses_at(self, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """True (R_WB (N,3,3), p_WB (N,3)) at any times (IMU clock), e.g. inside an exposure: the
+        analytic trajectory, or for --from the recording's ground truth interpolated (held at its ends)."""
+        t_ns = np.asarray(t_ns, dtype=np.int64)
+        if self.source is None:
+            return self._trajectory.pose((t_ns - self.config.start_time_ns) * 1e-9)
+        gt = interpolate_groundtruth(self.groundtruth, np.clip(t_ns, self.groundtruth.t_ns[0],
+                                                               self.groundtruth.t_ns[-1]))
+        return gt.R, gt.p
+
+    def camera_poses_at(self, t_ns: np.ndarray) -> np.ndarray:
+        """T_WC (N,4,4) of the camera at times t_ns (IMU clock)."""
+        R_WB, p_WB = self.body_poses_at(t_ns)
+        R, p = self.camera.camera_pose(R_WB, p_WB)
+        T = np.tile(np.eye(4), (len(R), 1, 1))
+        T[:, :3, :3], T[:, :3, 3] = R, p
+        return T
 
     def camera_pose(self, frame: int) -> np.ndarray:
         """T_WC (4x4) of camera frame `frame`."""
@@ -100,8 +133,10 @@ def _streams(seed: int) -> tuple[ImuStreams, np.random.Generator, np.random.Gene
 
 def _observe(config: SimulationConfig, camera: MountedCamera, R_WB, p_WB, landmarks, keyframe_t_s,
              keyframe_t_ns, pixel_rng, select_rng) -> Tracks:
+    """The tracks at the keyframes (true times keyframe_t_ns), stamped on the camera clock."""
     cam = config.camera
-    visible, uv = visible_landmarks(camera, R_WB, p_WB, landmarks, cam.min_depth, cam.border_margin_px)
+    visible, uv = visible_landmarks(camera, R_WB, p_WB, landmarks, cam.min_depth, cam.border_margin_px,
+                                    cam.max_observation_angle_deg)
     require_enough_visible(visible, cam.max_observations_per_frame, keyframe_t_s)
     chosen, ids = select_observations(visible, uv, cam.max_observations_per_frame, select_rng,
                                       cam.new_feature_selection, cam.track_survival)
@@ -109,7 +144,8 @@ def _observe(config: SimulationConfig, camera: MountedCamera, R_WB, p_WB, landma
     obs = uv[k, l]
     if cam.pixel_noise:
         obs = obs + pixel_rng.standard_normal(obs.shape) * cam.pixel_noise_sigma
-    return Tracks(t_ns=keyframe_t_ns[k].astype(np.int64), feature_id=ids[k, l], uv=obs)
+    stamps = keyframe_t_ns.astype(np.int64) + clock_offset_ns(config)
+    return Tracks(t_ns=stamps[k], feature_id=ids[k, l], uv=obs)
 
 
 def simulate_dataset(config: SimulationConfig, seed: int = 0, progress: Progress | None = None) -> SimulatedDataset:
@@ -304,10 +340,10 @@ def write_dataset(ds: SimulatedDataset, out_dir: str | Path, progress: Progress 
     config.render.enabled, also the rendered grayscale PNGs of every camera frame."""
     out_dir = Path(out_dir)
     with _staged_folder(out_dir) as stage:
-        names = [f"{int(t)}.png" for t in ds.frame_t_ns]
+        names = [f"{int(t)}.png" for t in ds.frame_stamp_ns]
         # --from: the recording's IMU and ground truth, byte for byte
-        layout = write_asl_folder(stage, ds.camera_sensor, ds.frame_t_ns, names, imu=ds.imu, imu_sensor=ds.imu_sensor,
-                                  groundtruth=ds.groundtruth,
+        layout = write_asl_folder(stage, ds.camera_sensor, ds.frame_stamp_ns, names, imu=ds.imu,
+                                  imu_sensor=ds.imu_sensor, groundtruth=ds.groundtruth,
                                   copy_recording=open_dataset(ds.source) if ds.recording_files_kept else None,
                                   imu_comment="simulated IMU (vio simulate; paper Sec. VIII-A)",
                                   camera_comment="simulated camera (vio simulate)")

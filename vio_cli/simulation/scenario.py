@@ -37,13 +37,23 @@ def make_timeline(config: SimulationConfig, start_ns: int, end_ns: int) -> Timel
     return Timeline(imu_t_ns=imu_t, **camera_clock(config, int(imu_t[0]), int(imu_t[-1]), imu_dt_ns))
 
 
+def clock_offset_ns(config: SimulationConfig) -> int:
+    """camera.clock_offset_s in ns: a frame's timestamp (cam0/data.csv, tracks.csv) minus its true time."""
+    return int(round(config.camera.clock_offset_s * 1e9))
+
+
 def camera_clock(config: SimulationConfig, first_ns: int, last_ns: int, imu_dt_ns: int) -> dict:
+    """The true (IMU-clock) times of the camera frames: frames whose true time and timestamp
+    (+ camera.clock_offset_s) both lie in [first_ns, last_ns], so every timestamp can be preintegrated to."""
     cam = config.camera
     offset_ns = int(round(cam.time_offset_imu_periods * imu_dt_ns))
     n_frames = int(np.floor((last_ns - first_ns - offset_ns) * 1e-9 * cam.rate_hz)) + 1
     n = np.arange(n_frames, dtype=np.int64)
     frame_t = first_ns + offset_ns + np.round(n * (1e9 / cam.rate_hz)).astype(np.int64)
     frame_t = frame_t[frame_t <= last_ns]
+    clock = clock_offset_ns(config)
+    if clock:
+        frame_t = frame_t[(frame_t + clock >= first_ns) & (frame_t + clock <= last_ns)]
     keyframe_index = np.arange(0, len(frame_t), cam.frames_per_keyframe, dtype=np.int64)
     return dict(frame_t_ns=frame_t, keyframe_index=keyframe_index, start_ns=first_ns)
 
@@ -65,17 +75,25 @@ def room_and_landmarks(config: SimulationConfig) -> tuple[Room, np.ndarray]:
 
 
 def visible_landmarks(camera: MountedCamera, R_WB: np.ndarray, p_WB: np.ndarray, landmarks: np.ndarray,
-                      min_depth: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
+                      min_depth: float, margin: float, max_angle_deg: float = 70.0) -> tuple[np.ndarray, np.ndarray]:
     """(K,L) visibility mask and (K,L,2) undistorted pixels of every landmark in every keyframe.
 
     Visible = in front of the camera (depth > min_depth) and inside the image by `margin` px, both
     undistorted (tracks.csv) and, when the camera has distortion, distorted (the rendered image).
+    An equidistant (fisheye) camera sees beyond a pinhole's rectangle: there a landmark is visible
+    where its distorted pixel is inside the image and it is at most `max_angle_deg` off the optical
+    axis; its undistorted pixel (tracks.csv) may then lie outside the image rectangle.
     """
     R_WC, p_WC = camera.camera_pose(R_WB, p_WB)
     X_C = camera.world_to_camera(R_WC, p_WC, landmarks)
     model = camera.model
     uv, depth = model.project(X_C)
     front = depth > min_depth
+    if model.distortion_model == "equidistant":
+        # depth / |X| = cos(angle off the axis)
+        front &= depth >= np.cos(np.deg2rad(max_angle_deg)) * np.linalg.norm(X_C, axis=-1)
+        uv_d, _ = model.project(np.where(front[..., None], X_C, [0.0, 0.0, 1.0]), distorted=True)
+        return front & model.inside(np.where(front[..., None], uv_d, -1e9), margin), uv
     ok = front & model.inside(np.where(front[..., None], uv, -1e9), margin)
     if model.has_distortion:
         uv_d, _ = model.project(X_C, distorted=True)

@@ -1,6 +1,6 @@
 """The simulated world and camera: a box-shaped room with landmarks on its walls (paper Fig. 5),
-and a camera (vio_cli.geometry.camera: pinhole, radial-tangential distortion) mounted at T_BC on
-the body."""
+and a camera (vio_cli.geometry.camera: pinhole with radial-tangential distortion, or equidistant
+fisheye) mounted at T_BC on the body."""
 
 from __future__ import annotations
 
@@ -15,12 +15,13 @@ from vio_cli.simulation.config import CameraSimConfig, RoomConfig
 
 def camera_sensor_from_config(cam: CameraSimConfig, T_BC: tuple[float, ...] | None = None) -> CameraSensor:
     """The calibration of the simulated camera (written to cam0/sensor.yaml): the config's
-    intrinsics and radial-tangential distortion, mounted at T_BC (the config's unless given)."""
+    intrinsics and distortion (radial-tangential for camera_model pinhole, equidistant for the
+    fisheye), mounted at T_BC (the config's unless given)."""
     M = np.asarray(cam.T_BC if T_BC is None else T_BC, dtype=float).reshape(4, 4)
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = M[:3, :3], M[:3, 3]
     return CameraSensor(resolution=(int(cam.resolution[0]), int(cam.resolution[1])), intrinsics=cam.intrinsics,
-                        distortion_model="radial-tangential",
+                        distortion_model="equidistant" if cam.camera_model == "equidistant" else "radial-tangential",
                         distortion_coefficients=tuple(float(x) for x in cam.distortion), T_BS=T,
                         rate_hz=float(cam.rate_hz))
 

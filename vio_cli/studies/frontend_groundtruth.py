@@ -15,8 +15,10 @@ from vio_cli.simulation.render import backproject_to_walls, project_points
 
 
 def _frame_index(sim, t_ns: np.ndarray) -> np.ndarray:
-    k = np.searchsorted(sim.frame_t_ns, t_ns)
-    if np.any(k >= len(sim.frame_t_ns)) or np.any(sim.frame_t_ns[np.minimum(k, len(sim.frame_t_ns) - 1)] != t_ns):
+    """Frames of the simulation at timestamps t_ns of the camera clock (cam0/data.csv, tracks.csv)."""
+    stamps = sim.frame_stamp_ns
+    k = np.searchsorted(stamps, t_ns)
+    if np.any(k >= len(stamps)) or np.any(stamps[np.minimum(k, len(stamps) - 1)] != t_ns):
         raise ValueError("observation times that are not frames of the simulation")
     return k
 
