@@ -8,6 +8,8 @@ through the true pose of that frame (project_points), in undistorted pixels like
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from vio_cli.data import Tracks
@@ -23,11 +25,13 @@ def _frame_index(sim, t_ns: np.ndarray) -> np.ndarray:
     return k
 
 
-def ground_truth_errors(sim, tracks: Tracks, all_frames: Tracks) -> np.ndarray:
+def ground_truth_errors(sim, tracks: Tracks, all_frames: Tracks, in_image: bool = False) -> np.ndarray:
     """Pixel error (undistorted) of every row of `tracks` not on its track's detection frame.
 
     `all_frames` holds every frame's observations (TrackingResult.all_frames); a track's first
-    row there is its detection.
+    row there is its detection. in_image: the error in the image's own (distorted) pixels instead;
+    through a fisheye, undistorted pixels stretch the periphery (by 1/cos^2 of the angle off the axis
+    radially), so a tracker's error there is larger in undistorted pixels than in the image.
     """
     ids, first = np.unique(all_frames.feature_id, return_index=True)
     birth_t = all_frames.t_ns[first]
@@ -42,8 +46,9 @@ def ground_truth_errors(sim, tracks: Tracks, all_frames: Tracks) -> np.ndarray:
     for t in np.unique(tracks.t_ns[later]):
         rows = later & (tracks.t_ns == t)
         T_WC = sim.camera_pose(int(_frame_index(sim, np.array([t]))[0]))
-        uv, _ = project_points(sim, T_WC, points[slot[rows]], distorted=False)
-        errors.append(np.linalg.norm(uv - tracks.uv[rows], axis=1))
+        uv, _ = project_points(sim, T_WC, points[slot[rows]], distorted=in_image)
+        observed = sim.camera.model.distort(tracks.uv[rows]) if in_image else tracks.uv[rows]
+        errors.append(np.linalg.norm(uv - observed, axis=1))
     return np.concatenate(errors) if errors else np.empty(0)
 
 
@@ -51,3 +56,32 @@ def track_survival(all_frames: Tracks) -> np.ndarray:
     """Number of frames each track lived (observations per feature id)."""
     _, counts = np.unique(all_frames.feature_id, return_counts=True)
     return counts
+
+
+@dataclass(frozen=True)
+class TrackAccuracy:
+    """The front end's tracks against the exact ground truth (bench_track_accuracy, tests)."""
+
+    median_px: float  # of the rows not on their track's detection frame
+    p90_px: float
+    over_3px: float  # fraction of those rows more than 3 px off
+    rows_checked: int
+    mean_frames: float  # frames each track lived (every frame's observations)
+    median_frames: float
+    mean_keyframes: float  # keyframe observations per output track (tracks.csv)
+    keyframes: int
+    median_image_px: float  # the same rows' error in the image's (distorted) pixels
+    over_3px_image: float
+
+
+def track_accuracy(sim, result) -> TrackAccuracy:
+    """Summary of a TrackingResult run with record_all_frames=True on a rendered simulation `sim`."""
+    err = ground_truth_errors(sim, result.tracks, result.all_frames)
+    err_image = ground_truth_errors(sim, result.tracks, result.all_frames, in_image=True)
+    frames = track_survival(result.all_frames)
+    lengths = result.track_lengths()
+    return TrackAccuracy(median_px=float(np.median(err)), p90_px=float(np.percentile(err, 90)),
+                         over_3px=float(np.mean(err > 3.0)), rows_checked=len(err), mean_frames=float(frames.mean()),
+                         median_frames=float(np.median(frames)), mean_keyframes=float(lengths.mean()),
+                         keyframes=int(result.stats.is_keyframe.sum()), median_image_px=float(np.median(err_image)),
+                         over_3px_image=float(np.mean(err_image > 3.0)))
