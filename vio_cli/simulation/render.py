@@ -279,6 +279,7 @@ class Renderer:
                 ok[ok] &= np.linalg.norm(cam.distort_normalized(xy[ok]) - xy_d[ok], axis=1) < 1e-6
             xy[~ok] = 0.0
             self.valid = ok.reshape(shape)
+        self._all_valid = bool(self.valid.all())
         self.rays_C = np.concatenate([xy, np.ones((len(xy), 1))], axis=-1)
         self.rays_C32 = self.rays_C.astype(np.float32)
         self._max_col = (self.atlas.cols - 1).astype(np.float32)
@@ -330,7 +331,7 @@ class Renderer:
         """float32 (height, width): the texture seen with camera pose T_WC, before the sensor."""
         map_x, map_y = self.texture_coordinates(T_WC)
         img = cv2.remap(self.atlas.image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        if not self.valid.all():
+        if not self._all_valid:
             img[~self.valid] = 0.0
         return img
 
