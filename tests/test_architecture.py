@@ -30,12 +30,14 @@ ALLOWED = {
     "imu": {"data", "geometry", "io", "config"},
     "frontend": {"data", "geometry", "io", "imu", "config"},
     "backend": {"data", "geometry", "io", "imu", "config"},
+    "calibration": {"data", "geometry", "io", "imu", "config", "frontend"},
     "evaluation": {"data", "geometry", "io", "config"},
-    "pipeline": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation"},
+    "pipeline": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "calibration"},
     "simulation": {"data", "geometry", "io", "config"},
-    "studies": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "pipeline",
-                "simulation"},
-    "cli": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "pipeline"},
+    "studies": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "calibration",
+                "pipeline", "simulation"},
+    "cli": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "calibration",
+            "pipeline"},
 }
 # the one command that makes simulated datasets
 EXCEPTIONS = {("vio_cli.cli.commands.simulate", "simulation")}
@@ -167,7 +169,7 @@ def _vio(args: list[str]) -> str:
 
 
 @pytest.mark.parametrize("command", [[], ["simulate"], ["track"], ["preintegrate"], ["optimize"], ["evaluate"],
-                                     ["run"], ["report"]])
+                                     ["run"], ["report"], ["calibrate"]])
 def test_help_imports_no_heavy_library(command):
     assert _heavy_modules_after(_vio(command + ["--help"])) == []
 

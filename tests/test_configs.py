@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from vio_cli.backend.config import OptimizeConfig
+from vio_cli.calibration.config import CalibrateConfig
 from vio_cli.config import load_config
 from vio_cli.evaluation.config import EvaluateConfig
 from vio_cli.frontend.config import FrontendConfig
@@ -18,7 +19,8 @@ from vio_cli.simulation.config import SimulationConfig
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 DEFAULTS = {"frontend.yaml": FrontendConfig, "imu.yaml": ImuConfig, "optimize.yaml": OptimizeConfig,
-            "evaluate.yaml": EvaluateConfig, "simulation.yaml": SimulationConfig, "pipeline.yaml": PipelineConfig}
+            "evaluate.yaml": EvaluateConfig, "simulation.yaml": SimulationConfig, "pipeline.yaml": PipelineConfig,
+            "calibrate.yaml": CalibrateConfig}
 PRESETS = {"optimize_local_map.yaml": OptimizeConfig, "sample.yaml": SimulationConfig}
 
 

@@ -20,7 +20,7 @@ from vio_cli import __version__
 from vio_cli.io.errors import InputError
 
 # the order of the pipeline, for `vio --help`; commands not listed come after
-PIPELINE_ORDER = ["simulate", "track", "preintegrate", "optimize", "evaluate", "run", "report"]
+PIPELINE_ORDER = ["simulate", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run", "report"]
 
 
 class VioGroup(click.Group):

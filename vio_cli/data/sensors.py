@@ -58,6 +58,9 @@ class CameraSensor:
     T_BS: np.ndarray
     rate_hz: float
     camera_model: str = "pinhole"
+    # the camera clock's offset from the IMU clock, t_imu = t_cam + time_offset_s (sensor.yaml key
+    # time_offset_s, e.g. from `vio calibrate`); the dataset readers shift the frame times by it
+    time_offset_s: float = 0.0
 
     @property
     def K(self) -> np.ndarray:

@@ -12,6 +12,7 @@ sensor's pose in the body frame (maps sensor coordinates to body coordinates).
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -32,6 +33,9 @@ GROUNDTRUTH_HEADER = ("#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_R
                       "q_RS_z [], v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], b_w_RS_S_x [rad s^-1], "
                       "b_w_RS_S_y [rad s^-1], b_w_RS_S_z [rad s^-1], b_a_RS_S_x [m s^-2], b_a_RS_S_y [m s^-2], "
                       "b_a_RS_S_z [m s^-2]")
+
+TIME_OFFSET_COMMENT = ("\n# Camera clock offset: t_imu = t_cam + time_offset_s (s); the readers shift cam0/data.csv's\n"
+                       "# timestamps by it onto the IMU clock.\n")
 
 # distortion model names as sensor.yaml files spell them -> (our name, number of coefficients)
 _DISTORTIONS = {"radial-tangential": ("radial-tangential", 4), "radtan": ("radial-tangential", 4),
@@ -125,8 +129,12 @@ class EurocDataset:
         return self._read(("camera_sensor", camera), lambda: read_camera_sensor_yaml(self.layout.camera_sensor(camera)))
 
     def camera_frames(self, camera: str = "cam0") -> CameraFrames:
-        return self._read(("camera_frames", camera),
-                          lambda: read_camera_csv(self.layout.camera_csv(camera), self.layout.camera_images(camera)))
+        """The camera's frames, their times on the IMU clock (shifted by sensor.yaml's time_offset_s)."""
+        def read() -> CameraFrames:
+            frames = read_camera_csv(self.layout.camera_csv(camera), self.layout.camera_images(camera))
+            return shift_frame_times(frames, self.camera_sensor(camera).time_offset_s)
+
+        return self._read(("camera_frames", camera), read)
 
     def has_groundtruth(self) -> bool:
         return self.layout.groundtruth_csv.is_file()
@@ -156,7 +164,8 @@ def _number(doc: dict, key: str, path: Path, positive: bool = True) -> float:
     except (TypeError, ValueError):
         raise InputError(path, f"key '{key}' is not a number: {doc[key]!r}") from None
     if not np.isfinite(x) or (positive and x <= 0):
-        raise InputError(path, f"key '{key}' must be a positive finite number, got {doc[key]!r}")
+        raise InputError(path, f"key '{key}' must be a {'positive ' if positive else ''}finite number, "
+                               f"got {doc[key]!r}")
     return x
 
 
@@ -229,7 +238,9 @@ def read_camera_sensor_yaml(path: str | Path) -> CameraSensor:
         raise InputError(path, f"key 'distortion_coefficients': {dmodel} needs {n_coeffs} values, got {len(coeffs)}")
     return CameraSensor(resolution=res, intrinsics=intr, distortion_model=dmodel,  # type: ignore[arg-type]
                         distortion_coefficients=coeffs, T_BS=_matrix4(doc, "T_BS", path),
-                        rate_hz=_number(doc, "rate_hz", path) if "rate_hz" in doc else 20.0, camera_model=model)
+                        rate_hz=_number(doc, "rate_hz", path) if "rate_hz" in doc else 20.0, camera_model=model,
+                        time_offset_s=_number(doc, "time_offset_s", path, positive=False)
+                        if "time_offset_s" in doc else 0.0)
 
 
 def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
@@ -254,6 +265,13 @@ def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
     if not t:
         raise InputError(path, "no data rows")
     return CameraFrames(t_ns=np.asarray(t, dtype=np.int64), filenames=tuple(names), folder=Path(images), source=path)
+
+
+def shift_frame_times(frames: CameraFrames, offset_s: float) -> CameraFrames:
+    """`frames` with their camera-clock times mapped onto the IMU clock: t_imu = t_cam + offset_s."""
+    if offset_s == 0:
+        return frames
+    return dataclasses.replace(frames, t_ns=frames.t_ns + int(round(offset_s * 1e9)))
 
 
 def read_groundtruth_csv(path: str | Path) -> GroundTruth:
@@ -316,7 +334,8 @@ def format_camera_sensor_yaml(cam: CameraSensor, comment: str) -> str:
             "camera_model: pinhole\n"
             f"intrinsics: [{', '.join(repr(float(x)) for x in cam.intrinsics)}] #fu, fv, cu, cv\n"
             f"distortion_model: {cam.distortion_model}\n"
-            f"distortion_coefficients: [{', '.join(repr(float(x)) for x in cam.distortion_coefficients)}]\n")
+            f"distortion_coefficients: [{', '.join(repr(float(x)) for x in cam.distortion_coefficients)}]\n"
+            + (TIME_OFFSET_COMMENT + f"time_offset_s: {cam.time_offset_s!r}\n" if cam.time_offset_s != 0 else ""))
 
 
 def _copy_file(src: Path, dst: Path) -> None:

@@ -1,0 +1,1 @@
+"""Camera-IMU rotation and time offset from natural features (`vio calibrate`)."""
