@@ -180,7 +180,8 @@ def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s:
     R_BC = np.asarray(R_BC, dtype=float)
     bias = np.asarray(bias, dtype=float).copy()
     iterations = 0
-    for iterations in range(1, config.max_iterations + 1):
+    while iterations < config.max_iterations:
+        iterations += 1
         r, J = _linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
         w = robust_weights(r, config)
         H = np.einsum("n,nip,niq->pq", w, J, J)

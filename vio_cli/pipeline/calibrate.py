@@ -72,7 +72,8 @@ class CalibrationRun:
             f"{change:.3f} deg from sensor.yaml's",
             f"  1-sigma {r.sigma_angle_deg:.3f} deg (about camera x, y, z: {sr[0]:.3f}, {sr[1]:.3f}, {sr[2]:.3f})",
             f"time offset (t_imu = t_cam + offset) = {r.time_offset_s * 1e3:+.3f} +- {r.sigma_offset_s * 1e3:.3f} ms"
-            f" (grid best {r.grid.best_s * 1e3:+.1f} ms; on top of sensor.yaml's {self.sensor.time_offset_s * 1e3:+.3f})",
+            f" (grid best {r.grid.best_s * 1e3:+.1f} ms; on top of sensor.yaml's "
+            f"{self.sensor.time_offset_s * 1e3:+.3f})",
             f"gyro bias ({r.bias_source}) = [{bias}]{bias_sd} rad/s",
             f"pairs: {r.n_pairs} used ({r.n_inlier_pairs} inliers), {len(self.repeated_t_ns)} repeated frames dropped, "
             f"skipped " + ", ".join(f"{n} {why}" for why, n in self.visual.skipped.items()) +
