@@ -12,8 +12,7 @@ import pytest
 from calibration_synthetic import synthetic_calibration_data
 from click.testing import CliRunner
 
-from vio_cli.calibration.align import (CalibrationRefused, _linearise, calibrate_rotations, gyro_rotations,
-                                       pair_residuals)
+from vio_cli.calibration.align import CalibrationRefused, calibrate_rotations, gyro_rotations, linearise, pair_residuals
 from vio_cli.calibration.config import CalibrateConfig
 from vio_cli.calibration.visual import drop_repeated_frames, kabsch, rotation_only_ransac
 from vio_cli.cli.main import cli
@@ -26,6 +25,7 @@ from vio_cli.io.euroc import format_camera_sensor_yaml, read_camera_sensor_yaml
 R_BC = so3.exp(np.radians([30.0, -50.0, 100.0]))
 OFFSET_S = 0.0377  # t_imu = t_cam + offset
 BIAS = np.array([0.004, -0.006, 0.003])
+ZERO = np.zeros(3)
 
 
 def _angle_deg(R_a, R_b) -> float:
@@ -92,9 +92,9 @@ def test_a_few_wrong_pairs_do_not_move_the_answer():
 def test_the_jacobians_are_the_derivatives_of_the_residual():
     visual, imu = synthetic_calibration_data(R_BC, OFFSET_S, bias=BIAS, duration_s=4.0, visual_noise_rad=0.02)
     R0, d0, b0 = R_BC @ so3.exp(np.array([0.01, -0.02, 0.015])), OFFSET_S + 0.004, BIAS * 0.5
-    r0, J = _linearise(R0, d0, b0, visual, imu, estimate_bias=True)
+    r0, J = linearise(R0, d0, b0, visual, imu, estimate_bias=True)
 
-    def residual(dtheta=np.zeros(3), dd=0.0, db=np.zeros(3)):
+    def residual(dtheta=ZERO, dd=0.0, db=ZERO):
         return pair_residuals(R0 @ so3.exp(dtheta), visual.R_C1C2,
                               gyro_rotations(imu, visual.t0_ns, visual.t1_ns, d0 + dd, b0 + db))
 

@@ -155,7 +155,10 @@ class Refined:
     iterations: int
 
 
-def _linearise(R_BC, offset_s, bias, visual: VisualRotations, imu: ImuSamples, estimate_bias: bool):
+def linearise(R_BC: np.ndarray, offset_s: float, bias: np.ndarray, visual: VisualRotations, imu: ImuSamples,
+              estimate_bias: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs' residuals r (N,3) and their Jacobian (N,3,P) in (dtheta, d[, db]), as in the module's
+    docstring."""
     R_B = gyro_rotations(imu, visual.t0_ns, visual.t1_ns, offset_s, bias)
     r = pair_residuals(R_BC, visual.R_C1C2, R_B)
     E = so3.exp(r)
@@ -182,7 +185,7 @@ def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s:
     iterations = 0
     while iterations < config.max_iterations:
         iterations += 1
-        r, J = _linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
+        r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
         w = robust_weights(r, config)
         H = np.einsum("n,nip,niq->pq", w, J, J)
         g = np.einsum("n,nip,ni->p", w, J, r)
@@ -194,7 +197,7 @@ def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s:
             bias = bias + step[4:]
         if np.linalg.norm(step[:3]) < 1e-10 and abs(step[3]) < 1e-9 and np.linalg.norm(step[4:]) < 1e-10:
             break
-    r, J = _linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
+    r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
     return Refined(so3.normalize_rotation(R_BC), offset_s, bias, r, robust_weights(r, config), J, iterations)
 
 
