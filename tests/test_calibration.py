@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from calibration_synthetic import synthetic_calibration_data
 from click.testing import CliRunner
 
 from vio_cli.calibration.align import CalibrationRefused, calibrate_rotations, gyro_rotations, linearise, pair_residuals
@@ -21,6 +20,7 @@ from vio_cli.geometry import so3
 from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.euroc import format_camera_sensor_yaml, read_camera_sensor_yaml
+from vio_cli.studies.calibration_synthetic import synthetic_calibration_data
 
 R_BC = so3.exp(np.radians([30.0, -50.0, 100.0]))
 OFFSET_S = 0.0377  # t_imu = t_cam + offset
