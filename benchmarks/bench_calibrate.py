@@ -117,7 +117,7 @@ def consistency(runs: int) -> None:
         res = calibrate_rotations(visual, imu, CalibrateConfig())
         times.append(time.perf_counter() - t0)
         e = np.concatenate([so3.log(R.T @ res.R_BC), [res.time_offset_s - offset], res.gyro_bias - bias])
-        nees.append(float(e @ np.linalg.solve(res.covariance, e)))
+        nees.append(float(e @ np.linalg.solve(res.covariance[:7, :7], e)))  # (the parallax q's true value is 0)
     print(f"(b) synthetic pairs (12 s, 20 Hz, gyro 2e-3 rad/s/sqrt(Hz), visual 3 mrad/axis), {runs} seeds: mean NEES "
           f"{np.mean(nees):.2f} (7 expected; 95 % band {7 - 1.96 * np.sqrt(14 / runs):.2f}-"
           f"{7 + 1.96 * np.sqrt(14 / runs):.2f}), median alignment time {statistics.median(times) * 1e3:.0f} ms")

@@ -21,6 +21,7 @@ alignment:
   grid_step_s: 0.002             # grid spacing; Gauss-Newton refines to sub-millisecond
   grid_trim_fraction: 0.8        # grid cost: mean of the smallest 80 % of the squared residuals
   gyro_bias: auto                # auto (still start's mean, else estimated) | static-start | estimate | none
+  estimate_parallax: true        # model the rotation the camera's displacement (lever arm / depth) fakes
   max_iterations: 20             # Gauss-Newton
   huber_k: 3.0                   # Huber weights beyond this many robust sigmas (residual norm)
   outlier_k: 6.0                 # weight 0 beyond this many

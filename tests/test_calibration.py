@@ -11,10 +11,18 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from vio_cli.calibration.align import CalibrationRefused, calibrate_rotations, gyro_rotations, linearise, pair_residuals
+from vio_cli.calibration.align import (
+    CalibrationRefused,
+    calibrate_rotations,
+    gyro_rotations,
+    linearise,
+    pair_residuals,
+    parallax_rotation,
+)
 from vio_cli.calibration.config import CalibrateConfig
 from vio_cli.calibration.visual import drop_repeated_frames, kabsch, rotation_only_ransac
 from vio_cli.cli.main import cli
+from vio_cli.config import load_config
 from vio_cli.data import CameraSensor, Frame, ImuSamples
 from vio_cli.geometry import so3
 from vio_cli.geometry.camera import CameraModel
@@ -89,13 +97,30 @@ def test_a_few_wrong_pairs_do_not_move_the_answer():
     assert abs(res.time_offset_s - clean.time_offset_s) < 0.2 * clean.sigma_offset_s
 
 
+def test_parallax_from_a_lever_arm_is_modelled():
+    """Visual rotations that include the apparent rotation of the camera's displacement (q = lever arm /
+    depth): with the parallax term the answer stays exact; without it R_BC is off."""
+    visual, imu = synthetic_calibration_data(R_BC, OFFSET_S, bias=BIAS)
+    q = np.array([0.012, -0.008, 0.005])
+    phi_C = so3.log(visual.R_C1C2)
+    seen = dataclasses.replace(visual, R_C1C2=visual.R_C1C2 @ so3.exp(parallax_rotation(phi_C, q)))
+    res = calibrate_rotations(seen, imu, CalibrateConfig())
+    assert _angle_deg(res.R_BC, R_BC) < 0.02 and abs(res.time_offset_s - OFFSET_S) < 0.2e-3
+    np.testing.assert_allclose(res.parallax, q, atol=2e-4)
+    off = load_config(CalibrateConfig, None, ["alignment.estimate_parallax=false"])
+    assert _angle_deg(calibrate_rotations(seen, imu, off).R_BC, R_BC) > 0.2
+
+
 def test_the_jacobians_are_the_derivatives_of_the_residual():
     visual, imu = synthetic_calibration_data(R_BC, OFFSET_S, bias=BIAS, duration_s=4.0, visual_noise_rad=0.02)
     R0, d0, b0 = R_BC @ so3.exp(np.array([0.01, -0.02, 0.015])), OFFSET_S + 0.004, BIAS * 0.5
-    r0, J = linearise(R0, d0, b0, visual, imu, estimate_bias=True)
+    q0 = np.array([0.01, 0.02, -0.01])
+    phi_C = so3.log(visual.R_C1C2)
+    r0, J = linearise(R0, d0, b0, visual, imu, estimate_bias=True, parallax=q0)
 
-    def residual(dtheta=ZERO, dd=0.0, db=ZERO):
-        return pair_residuals(R0 @ so3.exp(dtheta), visual.R_C1C2,
+    def residual(dtheta=ZERO, dd=0.0, db=ZERO, dq=ZERO):
+        R_C = visual.R_C1C2 @ so3.exp(-parallax_rotation(phi_C, q0 + dq))
+        return pair_residuals(R0 @ so3.exp(dtheta), R_C,
                               gyro_rotations(imu, visual.t0_ns, visual.t1_ns, d0 + dd, b0 + db))
 
     h = 1e-6
@@ -107,6 +132,9 @@ def test_the_jacobians_are_the_derivatives_of_the_residual():
         numeric = (residual(db=e * 100) - residual(db=-e * 100)) / (2 * h * 100)
         # the bias Jacobian takes the rate as constant over the pair (50 ms): first order in it
         np.testing.assert_allclose(J[:, :, 4 + k], numeric, atol=2e-3)
+        numeric = (residual(dq=e) - residual(dq=-e)) / (2 * h)
+        # first order in the (small) parallax rotation itself
+        np.testing.assert_allclose(J[:, :, 7 + k], numeric, atol=1e-3)
     hd = 2e-6  # 2 us: within the IMU sample interval holding most pair ends (the rate is piecewise constant)
     numeric = (residual(dd=hd) - residual(dd=-hd)) / (2 * hd)
     close = np.linalg.norm(J[:, :, 3] - numeric, axis=1) < 1e-3 * np.linalg.norm(numeric, axis=1) + 1e-6
@@ -198,8 +226,9 @@ def rendered_with_offset(tmp_path_factory):
     root = tmp_path_factory.mktemp("calibrate")
     T = np.eye(4)
     T[:3, :3] = so3.exp(np.radians([10.0, -20.0, 15.0])) @ np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0.0]])
-    # no lever arm: the rotation-only visual model would read the camera's displacement by the body's
-    # rotation as rotation (0.6 deg at 5 cm from the IMU, walls 3-6 m away; benchmarks/bench_calibrate.py)
+    # the default mount's 5 cm lever arm: the camera moves as the body turns, which the rotation-only
+    # visual model reads as rotation (0.45 deg here) unless alignment.estimate_parallax models it
+    T[:3, 3] = [0.05, 0.0, -0.02]
     _simulate(root / "sim", T)
     _shift_camera_clock(root / "sim", 0.0237)
     return root / "sim", T[:3, :3], -0.0237

@@ -21,6 +21,11 @@ expansions of Exp and Log):
     dr/db     = Jr^-1(r) E^T Jr(phi_B) (t1 - t0)     (constant rate over the pair; cf. eq. 44's
                                                       d(Delta R)/d(b_g) summed over the samples)
 
+With alignment.estimate_parallax, the visual rotations are first corrected for the rotation that a
+rotation-only fit reads into the camera's own displacement as the body turns (lever arm p between the
+camera and the rotation centre, scene depth d): R_C1C2 Exp(-a(phi_C, q)), with a linear in q = p / d
+(`parallax_rotation`) and q three more unknowns of the Gauss-Newton.
+
 The covariance is the robust (sandwich) one of the weighted Gauss-Newton fit, from the residuals
 themselves: it includes the visual, gyro and timestamp noise, whatever their sizes.
 """
@@ -149,22 +154,49 @@ class Refined:
     R_BC: np.ndarray
     offset_s: float
     bias: np.ndarray
+    parallax: np.ndarray  # (3,) the lever-arm parallax q (zero when not estimated)
     residuals: np.ndarray  # (N,3) rad
     weights: np.ndarray  # (N,) final robust weights
-    jacobian: np.ndarray  # (N,3,P): theta (3), offset (1), bias (3, when estimated)
+    jacobian: np.ndarray  # (N,3,P): theta (3), offset (1)[, bias (3)][, parallax (3)]
     iterations: int
 
 
+def parallax_rotation(phi_C: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The apparent rotation vector (N,3) that the camera's own displacement adds to a rotation-only fit
+    when the body turns by phi (camera frame) about a point at lever arm p from the camera, the scene at
+    depth d: the centre moves by t = phi x p, and an image shift of f t_perp / d reads as a rotation about
+    the perpendicular axis, e_z x t / d = phi (e_z . q) - q (e_z . phi) with q = p / d (any sign and
+    scale convention is absorbed by q: the model is linear in it)."""
+    q = np.asarray(q, dtype=float)
+    x, y, z = phi_C[:, 0], phi_C[:, 1], phi_C[:, 2]
+    return np.column_stack([q[2] * x - q[0] * z, q[2] * y - q[1] * z, np.zeros(len(phi_C))])
+
+
+def _parallax_jacobian(phi_C: np.ndarray) -> np.ndarray:
+    """d parallax_rotation / d q, (N,3,3)."""
+    P = np.zeros((len(phi_C), 3, 3))
+    P[:, 0, 0] = -phi_C[:, 2]
+    P[:, 1, 1] = -phi_C[:, 2]
+    P[:, 0, 2] = phi_C[:, 0]
+    P[:, 1, 2] = phi_C[:, 1]
+    return P
+
+
 def linearise(R_BC: np.ndarray, offset_s: float, bias: np.ndarray, visual: VisualRotations, imu: ImuSamples,
-              estimate_bias: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The pairs' residuals r (N,3) and their Jacobian (N,3,P) in (dtheta, d[, db]), as in the module's
-    docstring."""
+              estimate_bias: bool, parallax: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs' residuals r (N,3) and their Jacobian (N,3,P) in (dtheta, d[, db][, dq]), as in the
+    module's docstring; with `parallax` (q), the visual rotations are first corrected by
+    R_C1C2 Exp(-parallax_rotation(phi_C, q)) and q is a parameter too."""
+    R_C = visual.R_C1C2
+    if parallax is not None:
+        phi_C = so3.log(visual.R_C1C2)
+        R_C = R_C @ so3.exp(-parallax_rotation(phi_C, parallax))
     R_B = gyro_rotations(imu, visual.t0_ns, visual.t1_ns, offset_s, bias)
-    r = pair_residuals(R_BC, visual.R_C1C2, R_B)
+    r = pair_residuals(R_BC, R_C, R_B)
     E = so3.exp(r)
     Jinv = so3.right_jacobian_inverse(r)
     Jinv_Et = Jinv @ np.swapaxes(E, -1, -2)
-    J_theta = Jinv @ R_BC @ (np.swapaxes(visual.R_C1C2, -1, -2) - np.eye(3))
+    J_theta = Jinv @ R_BC @ (np.swapaxes(R_C, -1, -2) - np.eye(3))
     w0 = gyro_rates(imu, _shifted(visual.t0_ns, offset_s), bias)
     w1 = gyro_rates(imu, _shifted(visual.t1_ns, offset_s), bias)
     u = w1 - np.einsum("nji,nj->ni", R_B, w0)  # w1 - R_B1B2^T w0
@@ -173,19 +205,25 @@ def linearise(R_BC: np.ndarray, offset_s: float, bias: np.ndarray, visual: Visua
     if estimate_bias:
         dt_s = (visual.t1_ns - visual.t0_ns) * 1e-9
         blocks.append(Jinv_Et @ so3.right_jacobian(so3.log(R_B)) * dt_s[:, None, None])
+    if parallax is not None:
+        # R_C Exp(-a(q)) perturbed: M Exp(R_BC dv), dv = -P dq (first order, a(q) small)
+        blocks.append(-(Jinv @ R_BC) @ _parallax_jacobian(phi_C))
     return r, np.concatenate(blocks, axis=2)
 
 
 def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s: float, bias: np.ndarray,
-           estimate_bias: bool, config: AlignmentConfig, max_step_s: float) -> Refined:
-    """Gauss-Newton with Huber weights (IRLS) on (R_BC, offset[, bias]) from the given start; the offset
-    moves at most max_step_s per iteration (the grid found its basin)."""
+           estimate_bias: bool, config: AlignmentConfig, max_step_s: float, estimate_parallax: bool = False
+           ) -> Refined:
+    """Gauss-Newton with Huber weights (IRLS) on (R_BC, offset[, bias][, parallax]) from the given start;
+    the offset moves at most max_step_s per iteration (the grid found its basin)."""
     R_BC = np.asarray(R_BC, dtype=float)
     bias = np.asarray(bias, dtype=float).copy()
+    q = np.zeros(3) if estimate_parallax else None
+    i_q = 4 + 3 * estimate_bias
     iterations = 0
     while iterations < config.max_iterations:
         iterations += 1
-        r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
+        r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias, q)
         w = robust_weights(r, config)
         H = np.einsum("n,nip,niq->pq", w, J, J)
         g = np.einsum("n,nip,ni->p", w, J, r)
@@ -194,11 +232,14 @@ def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s:
         R_BC = R_BC @ so3.exp(step[:3])
         offset_s += float(step[3])
         if estimate_bias:
-            bias = bias + step[4:]
+            bias = bias + step[4:7]
+        if q is not None:
+            q = q + step[i_q:i_q + 3]
         if np.linalg.norm(step[:3]) < 1e-10 and abs(step[3]) < 1e-9 and np.linalg.norm(step[4:]) < 1e-10:
             break
-    r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias)
-    return Refined(so3.normalize_rotation(R_BC), offset_s, bias, r, robust_weights(r, config), J, iterations)
+    r, J = linearise(R_BC, offset_s, bias, visual, imu, estimate_bias, q)
+    return Refined(so3.normalize_rotation(R_BC), offset_s, bias, np.zeros(3) if q is None else q, r,
+                   robust_weights(r, config), J, iterations)
 
 
 @dataclass(frozen=True)
@@ -251,10 +292,12 @@ class CalibrationResult:
     time_offset_s: float  # t_imu = t_cam + time_offset_s
     gyro_bias: np.ndarray  # rad/s, the bias removed from the gyro
     bias_source: str  # "static-start", "estimated", "none"
-    covariance: np.ndarray  # (P,P): rotation (rad, camera frame: R_BC Exp(dtheta)), offset (s)[, bias]
+    covariance: np.ndarray  # (P,P): rotation (rad, camera frame: R_BC Exp(dtheta)), offset (s)[, bias][, q]
     sigma_rotation_deg: np.ndarray  # (3,) 1-sigma about the camera axes
     sigma_offset_s: float
     sigma_bias: np.ndarray | None  # (3,) rad/s, when estimated
+    parallax: np.ndarray  # (3,) lever arm / scene depth q of parallax_rotation (zero unless estimated)
+    sigma_parallax: np.ndarray | None
     n_pairs: int  # pairs in the fit
     n_inlier_pairs: int  # with a nonzero robust weight
     residual_rms_deg: float  # RMS residual angle over the inlier pairs
@@ -310,7 +353,8 @@ def calibrate_rotations(visual: VisualRotations, imu: ImuSamples, config: Calibr
             f"{checks.max_angle_ratio_error:g}): wrong units, the wrong stream, or another device's IMU?"))
     dt_s = (visual.t1_ns - visual.t0_ns) * 1e-9
     R0, db, _ = _closed_form_robust(phi_C, phi_B, dt_s, estimate_bias, ac)
-    fit = refine(visual, imu, R0, d0, bias + db, estimate_bias, ac, max_step_s=ac.grid_step_s)
+    fit = refine(visual, imu, R0, d0, bias + db, estimate_bias, ac, max_step_s=ac.grid_step_s,
+                 estimate_parallax=ac.estimate_parallax)
     inl = fit.weights > 0
     n_eff, n_params = int(inl.sum()), fit.jacobian.shape[2]
     # the robust (sandwich) covariance of an M-estimator, H^-1 B H^-1 with H = sum w J^T J and B the
@@ -324,6 +368,7 @@ def calibrate_rotations(visual: VisualRotations, imu: ImuSamples, config: Calibr
     return CalibrationResult(
         R_BC=fit.R_BC, time_offset_s=fit.offset_s, gyro_bias=fit.bias, bias_source=bias_source, covariance=cov,
         sigma_rotation_deg=np.degrees(sd[:3]), sigma_offset_s=float(sd[3]),
-        sigma_bias=sd[4:7] if estimate_bias else None, n_pairs=len(visual), n_inlier_pairs=n_eff,
+        sigma_bias=sd[4:7] if estimate_bias else None, parallax=fit.parallax,
+        sigma_parallax=sd[-3:] if ac.estimate_parallax else None, n_pairs=len(visual), n_inlier_pairs=n_eff,
         residual_rms_deg=float(np.degrees(np.sqrt(np.mean(angles ** 2)))) if n_eff else float("nan"),
         angle_ratio=ratio, excitation=excitation(phi_C), grid=grid, iterations=fit.iterations)

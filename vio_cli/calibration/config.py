@@ -75,6 +75,10 @@ class AlignmentConfig:
     # static-start = the still start's mean (error without one, not refined); estimate = jointly with
     # R_BC and the offset; none = zero
     gyro_bias: Literal["auto", "static-start", "estimate", "none"] = "auto"
+    # the rotation-only visual model reads the camera's displacement by the body's rotation (the lever
+    # arm between camera and rotation centre) as extra rotation, in proportion to lever arm / depth:
+    # estimate that proportion (3 numbers, vio_cli.calibration.align.parallax_rotation) with the rest
+    estimate_parallax: bool = True
     max_iterations: int = 20  # Gauss-Newton
     # robust weights on a pair's residual norm: Huber beyond huber_k robust sigmas (sigma = 1.4826 MAD of
     # the residual components; the norm of a 3-D Gaussian exceeds 2.8 sigma 5 % of the time, so good

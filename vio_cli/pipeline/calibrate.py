@@ -75,6 +75,9 @@ class CalibrationRun:
             f" (grid best {r.grid.best_s * 1e3:+.1f} ms; on top of sensor.yaml's "
             f"{self.sensor.time_offset_s * 1e3:+.3f})",
             f"gyro bias ({r.bias_source}) = [{bias}]{bias_sd} rad/s",
+            *([] if r.sigma_parallax is None else [
+                "parallax (camera lever arm / scene depth) q = [" + " ".join(f"{x:+.4f}" for x in r.parallax) +
+                "] +- " + " ".join(f"{x:.4f}" for x in r.sigma_parallax)]),
             f"pairs: {r.n_pairs} used ({r.n_inlier_pairs} inliers), {len(self.repeated_t_ns)} repeated frames dropped, "
             f"skipped " + ", ".join(f"{n} {why}" for why, n in self.visual.skipped.items()) +
             f"; {int(self.visual.used_essential.sum())} rotations from the essential matrix",
