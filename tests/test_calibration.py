@@ -20,10 +20,16 @@ from vio_cli.calibration.align import (
     parallax_rotation,
 )
 from vio_cli.calibration.config import CalibrateConfig
-from vio_cli.calibration.visual import drop_repeated_frames, kabsch, rotation_only_ransac
+from vio_cli.calibration.visual import (
+    drop_repeated_frames,
+    essential_rotation,
+    kabsch,
+    rotation_only_ransac,
+    visual_rotations,
+)
 from vio_cli.cli.main import cli
 from vio_cli.config import load_config
-from vio_cli.data import CameraSensor, Frame, ImuSamples
+from vio_cli.data import CameraSensor, Frame, ImuSamples, Tracks
 from vio_cli.geometry import so3
 from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.dataset import open_dataset
@@ -173,6 +179,30 @@ def test_rotation_only_ransac_finds_the_rotation_among_outliers():
     uv2[:20] += rng.uniform(5, 30, (20, 2))  # outliers
     R, inliers = rotation_only_ransac(uv1, uv2, cam, CalibrateConfig().visual, rng)
     assert _angle_deg(R, R_C1C2) < 1e-6 and inliers[20:].all() and not inliers[:20].any()
+
+
+def test_essential_matrix_rotation_with_parallax_and_auto_choice():
+    cam = CameraModel.from_sensor(CameraSensor((376, 240), (200.0, 200.0, 187.5, 119.5), "none", (), np.eye(4), 20.0))
+    rng = np.random.default_rng(5)
+    X1 = np.column_stack([rng.uniform(-2, 2, 150), rng.uniform(-1.2, 1.2, 150), rng.uniform(1.0, 4.0, 150)])
+    R_C1C2 = so3.exp(np.radians([1.0, -2.0, 0.5]))
+    t_C1C2 = np.array([0.15, 0.02, 0.03])  # camera 2's centre in camera 1: strong parallax at 1-4 m
+    X2 = (X1 - t_C1C2) @ R_C1C2  # R_C1C2^T (X1 - t)
+    uv1, _ = cam.project(X1)
+    uv2, _ = cam.project(X2)
+    cfg = CalibrateConfig().visual
+    R_e, inliers = essential_rotation(uv1, uv2, cam.K, cfg)
+    assert _angle_deg(R_e, R_C1C2) < 1e-3 and inliers.all()
+    R_r, _ = rotation_only_ransac(uv1, uv2, cam, cfg, rng)
+    assert _angle_deg(R_r, R_C1C2) > 1.0  # the translation read as rotation
+    tracks = Tracks(t_ns=np.repeat([0, 50_000_000], 150), feature_id=np.tile(np.arange(150), 2),
+                    uv=np.vstack([uv1, uv2]))
+    pairs = CalibrateConfig().pairs
+    for method, expect_essential in (("rotation-only", False), ("auto", True), ("essential", True)):
+        chosen = dataclasses.replace(cfg, method=method, auto_max_disagreement_deg=10.0)
+        vis = visual_rotations(tracks, cam, pairs, chosen)
+        assert len(vis) == 1 and bool(vis.used_essential[0]) == expect_essential, method
+        assert (_angle_deg(vis.R_C1C2[0], R_C1C2) < 1e-3) == expect_essential
 
 
 def test_repeated_frames_are_dropped_keeping_the_first():
