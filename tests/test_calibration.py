@@ -165,6 +165,8 @@ def test_too_few_pairs_and_a_gyro_that_does_not_see_the_motion_are_refused():
     visual, imu = synthetic_calibration_data(R_BC, OFFSET_S, bias=BIAS)
     with pytest.raises(CalibrationRefused, match="only 10 usable frame pairs"):
         calibrate_rotations(visual.select(np.arange(10)), imu, CalibrateConfig())
+    with pytest.raises(CalibrationRefused, match=r"best time offset \+30\.0 ms is at the edge of the searched"):
+        calibrate_rotations(visual, imu, load_config(CalibrateConfig, None, ["alignment.max_offset_s=0.03"]))
     slow = ImuSamples(imu.t_ns, imu.gyro / np.degrees(1.0), imu.acc)  # converted to rad/s twice
     with pytest.raises(CalibrationRefused, match=r"turns 0\.0\d+ times the camera's angle"):
         calibrate_rotations(visual, slow, CalibrateConfig())

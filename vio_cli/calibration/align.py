@@ -230,7 +230,8 @@ def refine(visual: VisualRotations, imu: ImuSamples, R_BC: np.ndarray, offset_s:
         step = -np.linalg.solve(H, g)
         step[3] = float(np.clip(step[3], -max_step_s, max_step_s))
         R_BC = R_BC @ so3.exp(step[:3])
-        offset_s += float(step[3])
+        # the IMU covers the pairs' intervals over the searched range only
+        offset_s = float(np.clip(offset_s + step[3], -config.max_offset_s, config.max_offset_s))
         if estimate_bias:
             bias = bias + step[4:7]
         if q is not None:
@@ -351,6 +352,10 @@ def calibrate_rotations(visual: VisualRotations, imu: ImuSamples, config: Calibr
             f"{ratio:.3g} times the camera's angle (median; rotation angles do not depend on R_BC, so this "
             f"is 1 for a gyro on the camera's device; checks.max_angle_ratio_error "
             f"{checks.max_angle_ratio_error:g}): wrong units, the wrong stream, or another device's IMU?"))
+    if len(grid.offsets_s) > 1 and abs(d0) >= grid.offsets_s[-1] - 0.5 * ac.grid_step_s:
+        raise CalibrationRefused(source, (
+            f"the best time offset {d0 * 1e3:+.1f} ms is at the edge of the searched range (alignment.max_offset_s "
+            f"{ac.max_offset_s:g} s): the offset may lie beyond it; search a wider range"))
     dt_s = (visual.t1_ns - visual.t0_ns) * 1e-9
     R0, db, _ = _closed_form_robust(phi_C, phi_B, dt_s, estimate_bias, ac)
     fit = refine(visual, imu, R0, d0, bias + db, estimate_bias, ac, max_step_s=ac.grid_step_s,
