@@ -74,12 +74,43 @@ def shift_camera_clock(dataset: Path, shift_s: float) -> None:
     csv.write_text("\n".join([lines[0], *rows]) + "\n")
 
 
+def visual_error_vs_groundtruth(run, dataset: Path, true_offset_s: float) -> tuple[float, float]:
+    """RMS (deg) of the visual pair rotations against the render's exact camera rotations, and the time
+    shift (ms; positive: the images show the rotation of a later time) that best explains that error
+    (least squares on the offset's signature w1 - R_B1B2^T w0 of vio_cli.calibration.align, beside a
+    linear map of the rotation vector)."""
+    from vio_cli.calibration.align import gyro_rates, gyro_rotations
+    from vio_cli.data import interpolate_groundtruth
+    from vio_cli.io.dataset import open_dataset
+
+    ds = open_dataset(dataset)
+    v = run.visual
+    R_BC = ds.camera_sensor().T_BS[:3, :3]
+    gt = ds.groundtruth()
+    shift = int(round(true_offset_s * 1e9))  # the frames' true times on the IMU clock
+    a, b = interpolate_groundtruth(gt, v.t0_ns + shift).R, interpolate_groundtruth(gt, v.t1_ns + shift).R
+    R_true = R_BC.T @ np.swapaxes(a, 1, 2) @ b @ R_BC
+    r = so3.log(np.swapaxes(R_true, 1, 2) @ v.R_C1C2)
+    imu = ds.imu()
+    zero = np.zeros(3)
+    R_B = gyro_rotations(imu, v.t0_ns, v.t1_ns, true_offset_s, zero)
+    u = (gyro_rates(imu, v.t1_ns + shift, zero) - np.einsum("nji,nj->ni", R_B, gyro_rates(imu, v.t0_ns + shift, zero)))
+    u = u @ R_BC  # camera frame
+    phi = so3.log(R_true)
+    A = np.zeros((3 * len(r), 10))
+    for i in range(3):
+        A[i::3, 0] = u[:, i]
+        A[i::3, 1 + 3 * i:4 + 3 * i] = phi
+    lag = np.linalg.lstsq(A, r.reshape(-1), rcond=None)[0][0]
+    return float(np.degrees(np.sqrt((r ** 2).sum(axis=1).mean()))), float(lag * 1e3)
+
+
 def renders(seconds: float) -> None:
     print(f"(a) renders, {seconds:g} s each, 376x240 at 20 Hz, fast_rotation + 20 deg roll/pitch wobble; "
           f"command per case: vio calibrate DATASET -o sensor.yaml")
     print(f"{'mount rot (deg)':>20} {'clock':>8} {'lever':>6} | {'rot err':>8} {'1-sigma':>8} | {'off err':>8} "
           f"{'1-sigma':>8} | {'pairs':>5} {'resid':>6} {'time':>6}")
-    rot_err, off_err = [], []
+    rot_err, off_err, lags, visual_rms = [], [], [], []
     cfg = CalibrateConfig()
     with tempfile.TemporaryDirectory() as tmp:
         for k, (angles, clock_s, lever) in enumerate(CASES):
@@ -98,12 +129,20 @@ def renders(seconds: float) -> None:
             if lever == 0:
                 rot_err.append(e_rot)
                 off_err.append(abs(e_off))
+                rms, lag = visual_error_vs_groundtruth(run, ds, -clock_s)
+                lags.append(lag)
+                visual_rms.append(rms)
             print(f"{str(angles):>20} {clock_s * 1e3:+7.1f}ms {lever:5.2f}m | {e_rot:7.3f}d "
                   f"{r.sigma_angle_deg:7.3f}d | {e_off:+7.3f}ms {r.sigma_offset_s * 1e3:6.3f}ms | "
                   f"{r.n_pairs:5d} {r.residual_rms_deg:5.3f}d {elapsed:5.1f}s")
     print(f"    median over the {len(rot_err)} cases without lever arm: rotation error "
           f"{statistics.median(rot_err):.3f} deg (max {max(rot_err):.3f}; target < 0.5), |offset error| "
           f"{statistics.median(off_err):.3f} ms (max {max(off_err):.3f}; target < 1)")
+    print(f"    the visual pair rotations against the renders' exact camera rotations: RMS "
+          f"{statistics.median(visual_rms):.3f} deg, and they behave as if taken "
+          f"{statistics.median(lags):+.3f} ms after their timestamps "
+          f"(median; fitted on the offset's signature): the offset bias comes from the images' rotations, upstream "
+          f"of the alignment")
 
 
 def consistency(runs: int) -> None:
@@ -140,7 +179,11 @@ def phone() -> None:
     relaxed = load_config(CalibrateConfig, None, ["checks.max_angle_ratio_error=1000"])
     for max_offset in (0.1, 0.3):
         cfg = dataclasses.replace(relaxed, alignment=dataclasses.replace(relaxed.alignment, max_offset_s=max_offset))
-        run = calibrate_dataset(PHONE, cfg)
+        try:
+            run = calibrate_dataset(PHONE, cfg)
+        except CalibrationRefused as exc:
+            print(f"    diagnostic, angle-ratio check off, offsets +-{max_offset * 1e3:.0f} ms: refused: {exc}")
+            continue
         r = run.result
         print(f"    diagnostic, angle-ratio check off, offsets +-{max_offset * 1e3:.0f} ms: angle ratio "
               f"{r.angle_ratio:.3f}, residual RMS {r.residual_rms_deg:.2f} deg, rotation 1-sigma "
