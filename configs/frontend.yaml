@@ -26,7 +26,7 @@ tracking:
   max_iterations: 20
   epsilon: 0.03
   min_eigen_threshold: 0.0001
-  forward_backward_px: 0.5    # drop a track whose backward KLT misses its start by more
+  forward_backward_px: 1.0    # drop a track whose backward KLT misses its start by more
   anchor_keyframes: true      # KLT frame to frame; keyframe observations refined against the last keyframe
   anchor_win_size: 7          #   window and pyramid levels of that refinement
   anchor_levels: 1
@@ -47,7 +47,7 @@ tracking:
 outliers:
   method: two-point           # two-point (gyro rotation known) | five-point | none
   threshold_px: 2.0           # distance to the epipolar line between frames, undistorted pixels
-  keyframe_threshold_px: 1.0  # ... and between keyframes (the back end's observations)
+  keyframe_threshold_px: 0.7  # ... and between keyframes (the back end's observations; 1 px fits leave ~5 % over)
   confidence: 0.999           # five-point RANSAC
   max_iterations: 64          # two-point hypotheses
   min_points: 8               # fewer correspondences: no rejection

@@ -27,3 +27,12 @@ def euroc_v1_02_imu() -> Path:
 def euroc_v1_01_static() -> Path:
     """V1_01_easy: first 95 cam0 frames of a standing MAV, 10 s of IMU."""
     return _dataset("euroc_v1_01_static")
+
+
+@pytest.fixture
+def phone_handheld_desk() -> Path:
+    """A real handheld phone recording: 300 frames 960x540, its IMU (two interleaved streams), no ground truth."""
+    path = SHARED_DATA / "phone_handheld_desk"
+    if not (path / "mav0").is_dir():
+        pytest.skip(f"real phone recording {path} is absent (expected beside the clone in ../shared/data)")
+    return path

@@ -20,20 +20,24 @@ from vio_cli import __version__
 from vio_cli.io.errors import InputError
 
 # the order of the pipeline, for `vio --help`; commands not listed come after
-PIPELINE_ORDER = ["simulate", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run", "report"]
+PIPELINE_ORDER = ["simulate", "import-imu", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run",
+                  "report"]
 
 
 class VioGroup(click.Group):
     def list_commands(self, ctx):
         from vio_cli.cli import commands
 
-        names = [m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_")]
+        # a command's module is its name with '-' spelled '_' (vio import-imu: commands/import_imu.py)
+        names = [m.name.replace("_", "-") for m in pkgutil.iter_modules(commands.__path__)
+                 if not m.name.startswith("_")]
         return sorted(names, key=lambda n: (PIPELINE_ORDER.index(n) if n in PIPELINE_ORDER else 99, n))
 
     def get_command(self, ctx, name):
         if name not in self.list_commands(ctx):
             return None
-        cmd = getattr(importlib.import_module(f"vio_cli.cli.commands.{name}"), "command", None)
+        module = name.replace("-", "_")
+        cmd = getattr(importlib.import_module(f"vio_cli.cli.commands.{module}"), "command", None)
         return cmd if isinstance(cmd, click.Command) else None
 
     def invoke(self, ctx):

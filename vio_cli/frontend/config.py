@@ -103,7 +103,7 @@ class TrackingConfig:
     epsilon: float = 0.03
     min_eigen_threshold: float = 1e-4
     # forward-backward check: track back to the previous frame, drop if it misses by more than this
-    forward_backward_px: float = 0.5
+    forward_backward_px: float = 1.0
 
     def validate(self) -> None:
         for key in ("win_size", "win_size_gyro"):
@@ -146,7 +146,7 @@ class OutlierConfig:
     # filter: frame-to-frame KLT under blur and a rolling shutter is only good to a pixel or two) ...
     threshold_px: float = 2.0
     # ... and between consecutive keyframes, on the observations the back end gets
-    keyframe_threshold_px: float = 1.0
+    keyframe_threshold_px: float = 0.7
     confidence: float = 0.999
     max_iterations: int = 64  # two-point hypotheses, evaluated all at once
     min_points: int = 8  # below this, no rejection

@@ -198,7 +198,15 @@ def read_imu_sensor_yaml(path: str | Path) -> ImuSensor:
 
 
 def read_imu_csv(path: str | Path) -> ImuSamples:
-    t, rest, _ = read_numeric_table(path, 7)
+    t, rest, lines = read_numeric_table(path, 7, increasing_first=False)
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if len(back):
+        k = int(back[0]) + 1
+        hint = ""
+        if (np.diff(t) < 0).sum() >= 2:
+            # a file interleaving two time-ordered streams (phone apps) steps back again and again
+            hint = f" ({len(back)} steps back: two interleaved streams? `vio import-imu` splits them)"
+        raise InputError(path, f"timestamp {t[k]} is not after the previous one ({t[k - 1]}){hint}", line=int(lines[k]))
     return ImuSamples(t_ns=t, gyro=np.ascontiguousarray(rest[:, 0:3]), acc=np.ascontiguousarray(rest[:, 3:6]))
 
 

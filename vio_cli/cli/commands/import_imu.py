@@ -1,0 +1,35 @@
+"""`vio import-imu`: an IMU file with two interleaved streams (as phone apps write them) -> one
+EuRoC imu0 data.csv."""
+
+from __future__ import annotations
+
+import click
+
+from vio_cli.cli.common import console
+
+
+@click.command("import-imu")
+@click.argument("imu_csv", type=click.Path(dir_okay=False))
+@click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="The imu0 data.csv to write (EuRoC columns, time order).")
+@click.option("--keep", type=click.Choice(["with-gravity", "gravity-removed"]), default="with-gravity",
+              show_default=True,
+              help="The stream to keep: the raw accelerometer (|a| about g; what preintegration needs) or the "
+                   "phone's gravity-removed 'linear acceleration' (|a| about 0).")
+@click.option("--gravity", type=float, default=9.81, show_default=True,
+              help="Gravity [m/s^2]; rows with |a| above half of it are the with-gravity stream.")
+def command(imu_csv, out_path, keep, gravity):
+    """Split IMU_CSV's rows into its two streams by |a| and write one of them.
+
+    Phone apps often log the raw accelerometer and the gravity-removed one into one file, each in time
+    order but interleaved, so that the file's timestamps go backwards (which every other command refuses).
+    Each stream must be in time order by itself; the counts, rates and median |a| of both are printed.
+    """
+    import math
+
+    from vio_cli.pipeline.import_imu import import_imu
+
+    if not (math.isfinite(gravity) and gravity > 0):
+        raise click.BadParameter(f"must be a positive number of m/s^2, got {gravity}", param_hint="--gravity")
+    result = import_imu(imu_csv, out_path, keep, gravity)
+    console.print(f"vio import-imu: {result.describe()}", soft_wrap=True, highlight=False)
