@@ -60,10 +60,11 @@ keyframes:
 image:
   stride: 1                   # every stride-th frame
   downscale: 1                # 1, 2 or 4: track on sub-sampled images
-  max_width_px: 1280          # wider images are sub-sampled further (2x, 4x); 0: never
+  max_width_px: 800           # wider images are tracked sub-sampled (2x, 4x: 1080p at 480 px); 0: never
   skip_repeated: true         # skip a frame that is bit for bit the previous one (sent twice)
   clahe: false                # contrast-limited histogram equalisation (dark images)
   clahe_clip_limit: 3.0
   clahe_tiles: 8
+  normalize_radius_px: 0.0    # local mean/contrast normalisation before tracking (exposure changes, vignetting); 0: off
   on_bad_image: stop          # stop | skip (missing or unreadable image)
 opencv_threads: 1             # cv2.setNumThreads

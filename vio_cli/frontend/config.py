@@ -191,10 +191,13 @@ class ImageConfig:
     stride: int = 1  # use every stride-th frame of cam0/data.csv
     downscale: int = 1  # track on images sub-sampled by this factor (1, 2 or 4); output stays full-resolution
     # images wider than this are sub-sampled further (2x, 4x) before tracking; 0: never
-    max_width_px: int = 1280
+    max_width_px: int = 800
     # skip a frame that is bit for bit the previous one (sent twice by the camera app or driver)
     skip_repeated: bool = True
     clahe: bool = False  # contrast-limited histogram equalisation, for dark images
+    # normalise the local mean and contrast over boxes of this radius (full-resolution pixels) before
+    # tracking: robust to exposure changes and vignetting (KLT assumes constant grey levels); 0: off
+    normalize_radius_px: float = 0.0
     clahe_clip_limit: float = 3.0
     clahe_tiles: int = 8
     on_bad_image: Literal["stop", "skip"] = "stop"  # a missing/unreadable image: error, or warn and skip

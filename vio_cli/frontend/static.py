@@ -4,14 +4,15 @@ banner, a timestamp), the vehicle's own body or a lens mount in view.
 Features there follow the camera, not the world, and would poison the back end; KLT on scene points
 passing under an overlay is corrupted by it too. Two kinds of evidence mark such a region, both only
 while the camera moves (the median track moves in the image):
-- pixels: a textured pixel (a grey-level gradient of at least MIN_GRADIENT) whose grey level stays the
-  same over `frames` consecutive moving frames (on a quarter-resolution copy, which averages sensor
-  noise away). Texture is required because a uniform wall stays the same too, without being in front
-  of the camera;
+- pixels: a textured pixel (an L1 grey-level gradient of at least MIN_GRADIENT) whose grey level
+  stays the same over `frames` consecutive moving frames (on a copy sub-sampled to about
+  EVIDENCE_WIDTH pixels, which averages sensor noise away and keeps strokes of text a pixel or more
+  wide). Texture is required because a uniform wall stays the same too, without being in front of
+  the camera;
 - tracks: a track that stays put while the scene moves (FeatureTracker._reject_static) blocks a disc
   around itself.
-The union, grown by `margin_px` (a KLT window must not overlap it), is where nothing is detected and
-where tracks end.
+The union, grown by `margin_px` (a KLT window must not overlap it), each connected region filled to
+its bounding box, is where nothing is detected and where tracks end.
 """
 
 from __future__ import annotations
@@ -19,43 +20,47 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-SCALE = 4  # the pixel evidence is gathered at 1 / SCALE resolution
-MIN_GRADIENT = 12.0  # grey levels per (quarter-resolution) pixel: text, edges, corners; not a plain wall
+EVIDENCE_WIDTH = 480  # the pixel evidence is gathered sub-sampled to about this width (at least 1:1)
+MIN_GRADIENT = 12.0  # grey levels per (sub-sampled) pixel: text, edges, corners; not a plain wall
 
 
 class StaticRegions:
     def __init__(self, shape: tuple[int, int], max_change: float, frames: int, margin_px: float):
         h, w = shape
         self.shape = shape
-        self.small_shape = (max(h // SCALE, 1), max(w // SCALE, 1))
-        self.max_change = max_change
-        self.frames = frames
+        self.scale = max(w // EVIDENCE_WIDTH, 1)
+        self.small_shape = (max(h // self.scale, 1), max(w // self.scale, 1))
+        self.max_change = int(round(max_change))
+        self.frames = min(int(frames), 250)
         self.margin = max(int(round(margin_px)), 0)
-        self.unchanged = np.zeros(self.small_shape, np.uint16)  # consecutive moving frames without change
+        self.unchanged = np.zeros(self.small_shape, np.uint8)  # consecutive moving frames without change (<= 255)
+        self.n_static = 0  # pixels of self.unchanged at or above self.frames
         self.points = np.zeros(shape, np.uint8)  # 255 in discs around static tracks
         self.previous: np.ndarray | None = None
         self.blocked = np.zeros(shape, bool)  # True: static (no detection, tracks end)
         self.allowed = np.full(shape, 255, np.uint8)  # detection mask: 0 where blocked
 
     def _small(self, image: np.ndarray) -> np.ndarray:
+        if self.scale == 1:
+            return image
         return cv2.resize(image, (self.small_shape[1], self.small_shape[0]), interpolation=cv2.INTER_AREA)
 
     def update(self, image: np.ndarray, camera_moving: bool) -> None:
         """Add the evidence of a new (processed) frame; `camera_moving`: the scene moved in the image
-        since the previous one."""
-        small = self._small(image).astype(np.int16)
-        changed_map = False
+        since the previous one. (8-bit OpenCV operations throughout: this runs on every frame.)"""
+        small = self._small(image)
         if self.previous is not None and camera_moving:
-            gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-            gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-            textured = gx * gx + gy * gy >= MIN_GRADIENT * MIN_GRADIENT
-            same = (np.abs(small - self.previous) <= self.max_change) & textured
-            was = self.unchanged >= self.frames
-            self.unchanged = np.where(same, np.minimum(self.unchanged + 1, 60000), 0).astype(np.uint16)
-            changed_map = bool(np.any(was != (self.unchanged >= self.frames)))
+            same = cv2.compare(cv2.absdiff(small, self.previous), self.max_change, cv2.CMP_LE)
+            # L1 gradient (Sobel / 8 per axis) at least MIN_GRADIENT: textured
+            gx = cv2.convertScaleAbs(cv2.Sobel(small, cv2.CV_16S, 1, 0, ksize=3), alpha=1 / 8)
+            gy = cv2.convertScaleAbs(cv2.Sobel(small, cv2.CV_16S, 0, 1, ksize=3), alpha=1 / 8)
+            textured = cv2.compare(cv2.add(gx, gy), MIN_GRADIENT, cv2.CMP_GE)
+            self.unchanged = cv2.bitwise_and(cv2.add(self.unchanged, 1), cv2.bitwise_and(same, textured))
+            n_static = cv2.countNonZero(cv2.compare(self.unchanged, self.frames, cv2.CMP_GE))
+            if n_static != self.n_static:
+                self.n_static = n_static
+                self._rebuild()
         self.previous = small
-        if changed_map:
-            self._rebuild()
 
     def block_points(self, pts: np.ndarray, radius: float) -> None:
         """Static tracks at pts (N,2), processed-image coordinates."""
@@ -67,14 +72,20 @@ class StaticRegions:
 
     def _rebuild(self) -> None:
         h, w = self.shape
-        pixels = cv2.resize((self.unchanged >= self.frames).astype(np.uint8) * 255, (w, h),
-                            interpolation=cv2.INTER_NEAREST)
-        blocked = np.maximum(pixels, self.points)
+        pixels = cv2.compare(self.unchanged, self.frames, cv2.CMP_GE)
+        if self.scale > 1:
+            pixels = cv2.resize(pixels, (w, h), interpolation=cv2.INTER_NEAREST)
+        blocked = cv2.max(pixels, self.points)
         if self.margin > 0:
             k = 2 * self.margin + 1
             blocked = cv2.dilate(blocked, np.ones((k, k), np.uint8))
+        # a region is blocked whole (its bounding box): the evidence finds a text's strokes, not the
+        # gaps between its letters, where a scene point under the text is corrupted by it all the same
+        n, _, boxes, _ = cv2.connectedComponentsWithStats(blocked, connectivity=8)
+        for x, y, bw, bh, _ in boxes[1:n]:
+            blocked[y:y + bh, x:x + bw] = 255
         self.blocked = blocked > 0
-        self.allowed = np.where(self.blocked, 0, 255).astype(np.uint8)
+        self.allowed = cv2.bitwise_not(blocked)
 
     def contains(self, pts: np.ndarray) -> np.ndarray:
         """Which of pts (N,2, processed-image coordinates) lie in a static region."""

@@ -79,6 +79,28 @@ def processing_downscale(width: int, config: ImageConfig) -> int:
     return factor
 
 
+def normalize_local_contrast(image: np.ndarray, radius: float) -> np.ndarray:
+    """The image with its local mean and contrast normalised: 128 + 32 (I - mean) / std, the mean and
+    std over boxes of about 2 radius pixels. KLT assumes a feature keeps its grey levels; an exposure
+    change (a gain) or vignetting (a gain varying slowly over the image) breaks that, and local
+    normalisation undoes both (the std has a floor of 4 grey levels, so flat regions stay flat).
+    The mean and std vary slowly, so they are computed at 1/step resolution and interpolated."""
+    h, w = image.shape
+    step = max(int(radius // 2), 1)
+    small = (max(w // step, 1), max(h // step, 1))
+    f = image.astype(np.float32)
+    mean = cv2.resize(f, small, interpolation=cv2.INTER_AREA)
+    square = cv2.resize(cv2.multiply(f, f), small, interpolation=cv2.INTER_AREA)
+    k = 2 * max(int(round(radius / step)), 1) + 1
+    mean = cv2.boxFilter(mean, -1, (k, k))
+    var = cv2.boxFilter(square, -1, (k, k)) - mean * mean
+    inv_std = 1.0 / np.sqrt(np.maximum(var, 16.0))
+    mean = cv2.resize(mean, (w, h), interpolation=cv2.INTER_LINEAR)
+    inv_std = cv2.resize(inv_std, (w, h), interpolation=cv2.INTER_LINEAR)
+    scaled = cv2.multiply(cv2.subtract(f, mean), inv_std, scale=32.0)
+    return cv2.add(scaled, 128.0, dtype=cv2.CV_8U)
+
+
 def fit_rotation(f1: np.ndarray, f2: np.ndarray) -> np.ndarray:
     """R_C1C2 of the pure rotation best explaining bearings f1 (in C1) seen as f2 (in C2), (N,3) each.
 
@@ -196,6 +218,8 @@ class FeatureTracker:
             image = cv2.resize(image, (self.shape[1], self.shape[0]), interpolation=cv2.INTER_AREA)
         if self.clahe is not None:
             image = self.clahe.apply(image)
+        if self.config.image.normalize_radius_px > 0:
+            image = normalize_local_contrast(image, self.config.image.normalize_radius_px / self.downscale)
         return image
 
     def _klt(self, template: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray, win: int,
