@@ -19,6 +19,7 @@ tracking:
                               #   two-point RANSAC and rotation-free parallax (false: not at all)
   gyro_bias_source: static-start  # static-start | groundtruth | config
   gyro_bias: [0.0, 0.0, 0.0]  # rad/s, used by 'config' and when imu0 does not start still
+  gyro_check_frames: 10       # drop the gyro when it fails to explain the images' rotation over this many turning frames
   win_size: 21                # KLT window and pyramid levels without a gyro prediction ...
   max_level: 3
   win_size_gyro: 7            # ... and with one (only translation-induced motion is left)

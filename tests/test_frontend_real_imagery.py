@@ -187,3 +187,29 @@ def test_phone_recording(phone_handheld_desk):
                                            threshold=1.0)
             total, inliers = total + len(ia), inliers + int(mask.sum())
     assert inliers / total >= 0.93
+
+
+def test_a_gyro_that_does_not_explain_the_images_is_dropped(rendered):
+    """A wrong cam0 T_BS rotation (a phone's is unknown): the gyro's prediction would mislead KLT,
+    RANSAC and the parallax, so after a few turning frames the tracker warns and goes on without it."""
+    from vio_cli.frontend.tracker import debias_gyro, track_sequence
+    from vio_cli.io.images import iter_frames
+
+    ds = open_dataset(rendered)
+    sensor = ds.camera_sensor()
+    camera = CameraModel.from_sensor(sensor)
+    cfg = FrontendConfig()
+    imu, _ = debias_gyro(ds.imu(), cfg)
+    frames = list_frames(ds.camera_frames())
+    runs = {}
+    for name, R_BC in (("right", sensor.T_BS[:3, :3]), ("wrong", sensor.T_BS[:3, :3] @ so3.exp([0.0, 0.0, np.pi / 2]))):
+        warnings: list[str] = []
+        result = track_sequence(iter_frames(frames, sensor.resolution), camera, cfg, R_BC=R_BC, imu=imu,
+                                frame_times_ns=frames.t_ns, warn=warnings.append)
+        runs[name] = (result, warnings)
+    assert runs["right"][0].gyro_rejected is None and not runs["right"][1]
+    wrong, warnings = runs["wrong"]
+    assert wrong.gyro_rejected is not None and len(warnings) == 1 and "vio calibrate" in warnings[0]
+    # after it is dropped, the tracks are as good as those of a tracker never given the gyro
+    plain = track_dataset(rendered, load_config(FrontendConfig, None, ["tracking.use_gyro=false"]))
+    assert len(wrong.tracks) >= 0.8 * len(plain.tracks)

@@ -55,6 +55,9 @@ class TrackingConfig:
     # ground-truth bias (a study mode); config = gyro_bias as given
     gyro_bias_source: Literal["static-start", "groundtruth", "config"] = "static-start"
     gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s
+    # stop using the gyro when its rotation does not explain the images' over this many turning
+    # frames (a wrong cam0 T_BS rotation or time offset; FeatureTracker._check_gyro); 0: never check
+    gyro_check_frames: int = 10
     # features are tracked frame to frame (KLT from the previous frame: survives fast motion, blur
     # and appearance change, which matching against an older keyframe image does not); at each
     # keyframe, the tracks seen at the last keyframe are refined against that keyframe's image
@@ -116,6 +119,8 @@ class TrackingConfig:
             raise ValueError("max_iterations", "max_iterations and epsilon must be positive")
         if self.forward_backward_px <= 0:
             raise ValueError("forward_backward_px", "must be positive")
+        if self.gyro_check_frames < 0:
+            raise ValueError("gyro_check_frames", "must be >= 0")
         if not 0 <= self.detect_between_keyframes_below <= 1:
             raise ValueError("detect_between_keyframes_below", "must be in [0, 1]")
         if not 0 <= self.min_lost_fraction_to_retry <= 1 or self.min_lost_to_retry < 1:

@@ -63,6 +63,7 @@ class TrackingResult:
     all_frames: Tracks | None = None  # every frame's observations (undistorted), if asked for
     gyro_bias: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the (mean) bias subtracted
     gyro_ms: float = 0.0  # total time spent integrating the gyro (once per sequence, not per frame)
+    gyro_rejected: str | None = None  # why the gyro stopped being used (it disagreed with the images)
 
     def track_lengths(self) -> np.ndarray:
         """Number of keyframe observations of each output track."""
@@ -200,6 +201,8 @@ class FeatureTracker:
         self.static_ids: set[int] = set()  # tracks found static in the image: none of their rows is output
         self._hanning: np.ndarray | None = None
         self.recent_sharpness: list[float] = []  # of the last processed frames (blur detection)
+        self.gyro_check: list[float] = []  # fraction of the rotation the gyro explains, last turning frames
+        self.gyro_rejected: str | None = None  # why the gyro is not used any more
         self.next_id = 0
         self.R_kf_cur = np.eye(3)  # camera rotation from the last keyframe to now (gyro; identity if none)
         self.have_gyro_since_keyframe = True
@@ -281,9 +284,10 @@ class FeatureTracker:
         return five_point_ransac(uv_prev, uv_cur, self.camera.K, oc, threshold_px)
 
     def _follow(self, tracks: LiveTracks, template: np.ndarray, image: np.ndarray, R: np.ndarray | None,
-                dt_s: float) -> tuple[LiveTracks, LiveTracks, int]:
+                dt_s: float) -> tuple[LiveTracks, LiveTracks, int, np.ndarray]:
         """KLT `tracks` from `template` into `image` (R: gyro rotation between them, or None), then the
-        frame-to-frame epipolar check. Returns (followed, lost by KLT, rejected by RANSAC)."""
+        frame-to-frame epipolar check. Returns (followed, lost by KLT, rejected by RANSAC, the followed
+        tracks' undistorted positions in `template`)."""
         tc = self.config.tracking
         guess, gyro = self._predict(tracks, template, image, R, dt_s)
         win, levels = (tc.win_size_gyro, tc.max_level_gyro) if gyro else (tc.win_size, tc.max_level)
@@ -292,6 +296,7 @@ class FeatureTracker:
         inlier = self._reject(tracks.uv[ok], uv_cur, R, self.config.outliers.threshold_px)
         keep = np.flatnonzero(ok)[inlier]
         followed = tracks.select(keep)
+        before = followed.uv.copy()
         followed.vel = (p1[keep] - followed.pts) / dt_s
         followed.pts = p1[keep].astype(np.float32)
         followed.uv = uv_cur[inlier]
@@ -299,7 +304,7 @@ class FeatureTracker:
         h, w = self.shape
         m = tc.win_size // 2
         in_view = (guess[:, 0] >= m) & (guess[:, 1] >= m) & (guess[:, 0] <= w - 1 - m) & (guess[:, 1] <= h - 1 - m)
-        return followed, tracks.select(~ok & in_view), int((~inlier).sum())
+        return followed, tracks.select(~ok & in_view), int((~inlier).sum()), before
 
     def _reject_static(self, moved: np.ndarray) -> int:
         """Drop tracks that stay put in the image while the scene moves (a text overlay, the vehicle's
@@ -378,7 +383,9 @@ class FeatureTracker:
         tc = self.config.tracking
         dt_s = max((t_ns - self.prev_t) * 1e-9, 1e-6)
         n_before = len(self.live)
-        followed, lost, rejected = self._follow(self.live, self.prev_image, image, R_prev_cur, dt_s)
+        followed, lost, rejected, before = self._follow(self.live, self.prev_image, image, R_prev_cur, dt_s)
+        if R_prev_cur is not None:
+            self._check_gyro(before, followed.uv, R_prev_cur)
         moved = np.linalg.norm(followed.vel, axis=1) * dt_s
         still_lost = []
         for group in self.lost:
@@ -386,7 +393,7 @@ class FeatureTracker:
                 group.R_then_cur = group.R_then_cur @ R_prev_cur
             else:
                 group.have_gyro = False
-            found, gone, bad = self._follow(group.tracks, group.image, image,
+            found, gone, bad, _ = self._follow(group.tracks, group.image, image,
                                             group.R_then_cur if group.have_gyro else None,
                                             max((t_ns - group.t_ns) * 1e-9, 1e-6))
             followed = followed.concat(found)
@@ -441,6 +448,34 @@ class FeatureTracker:
         (dx, dy), _ = cv2.phaseCorrelate(small[0], small[1], self._hanning)
         return np.array([dx, dy]) * 4.0
 
+    def _check_gyro(self, uv_prev: np.ndarray, uv_cur: np.ndarray, R_gyro: np.ndarray) -> None:
+        """Does the gyro's rotation explain the images' one? With a wrong camera-IMU rotation (cam0's
+        T_BS; a phone's is unknown), a wrong time offset or an IMU that is not on the camera, the gyro
+        prediction misleads KLT, RANSAC and the parallax. Per frame pair, the median angle between the
+        tracks' bearings is measured three ways: unrotated (r_none), rotated by the gyro (r_gyro) and
+        by the rotation that fits them best (r_fit, fit_rotation: what is left is translation). On pairs
+        where there is a rotation to explain (r_none - r_fit >= 1 deg), the gyro explains the fraction
+        (r_none - r_gyro) / (r_none - r_fit) of it: about 1 when it is right (0.65 on the simulated
+        circle, where the fit also absorbs some of the translation; about 0 on the phone recording,
+        whose IMU does not turn with its camera). When the median over tracking.gyro_check_frames
+        such pairs is below a quarter, the gyro is not used any more."""
+        n = self.config.tracking.gyro_check_frames
+        if n == 0 or len(uv_cur) < 20:
+            return
+        f1, f2 = self.camera.bearings(uv_prev), self.camera.bearings(uv_cur)
+        r_none = parallax_deg(f1, f2, np.eye(3))
+        r_fit = parallax_deg(f1, f2, fit_rotation(f1, f2))
+        if r_none - r_fit < 1.0:
+            return
+        r_gyro = parallax_deg(f1, f2, R_gyro)
+        self.gyro_check.append((r_none - r_gyro) / (r_none - r_fit))
+        del self.gyro_check[:-n]
+        if len(self.gyro_check) == n and float(np.median(self.gyro_check)) < 0.25:
+            self.gyro_rejected = (f"the gyro explains {100 * float(np.median(self.gyro_check)):.0f} % of the "
+                                  f"images' rotation over {n} turning frames: cam0's T_BS rotation or the "
+                                  "camera-IMU time offset is wrong, or the IMU is not on the camera (vio calibrate "
+                                  "estimates them); tracking on without the gyro")
+
     def _lost_positions(self) -> np.ndarray:
         """Where the lost tracks were last seen (detection leaves room for them to come back)."""
         if not self.lost:
@@ -458,6 +493,8 @@ class FeatureTracker:
                                feature_id=np.empty(0, np.int64), undistorted_uv=empty, is_new=np.zeros(0, bool),
                                repeated=True)
         raw = image
+        if self.gyro_rejected is not None:
+            R_prev_cur = None
         image = self.preprocess(image)
         tc = self.config.tracking
         tracked = rejected = 0
@@ -535,7 +572,8 @@ def keep_long_tracks(tracks: Tracks, min_observations: int) -> Tracks:
 def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: FrontendConfig,
                    R_BC: np.ndarray | None = None, imu: ImuSamples | None = None,
                    frame_times_ns: np.ndarray | None = None, record_all_frames: bool = False,
-                   on_frame: Callable[[FrameReport], None] | None = None) -> TrackingResult:
+                   on_frame: Callable[[FrameReport], None] | None = None,
+                   warn: Callable[[str], None] | None = None) -> TrackingResult:
     """Track features through `frames` (time order); keyframe observations in, tracks.csv rows out.
 
     R_BC is cam0's rotation in the body (IMU) frame (T_BS[:3, :3]); with `imu` given (gyro bias
@@ -573,6 +611,10 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
                      report.repeated))
         if not report.repeated:  # a skipped frame: the next rotation is from the last processed one
             prev_t = frame.t_ns
+        if tracker.gyro_rejected is not None and use_imu:
+            use_imu = False
+            if warn is not None:
+                warn(f"at t = {frame.t_ns} ns, {tracker.gyro_rejected}")
         if report.is_keyframe and len(report.feature_id):
             kf_t.append(np.full(len(report.feature_id), report.t_ns))
             kf_ids.append(report.feature_id)
@@ -599,7 +641,8 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
     tracks = tracks.select(~tracker.static.contains(tracker._to_processed(camera.distort(tracks.uv))))
     tracks = keep_long_tracks(tracks, config.keyframes.min_track_keyframes)
     all_frames = _concat_tracks(all_t, all_ids, all_uv) if record_all_frames else None
-    return TrackingResult(tracks=tracks, stats=stats, all_frames=all_frames, gyro_ms=gyro_ms)
+    return TrackingResult(tracks=tracks, stats=stats, all_frames=all_frames, gyro_ms=gyro_ms,
+                          gyro_rejected=tracker.gyro_rejected)
 
 
 def debias_gyro(imu: ImuSamples, config: FrontendConfig, groundtruth: GroundTruth | None = None,

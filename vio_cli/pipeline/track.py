@@ -46,7 +46,8 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
     imu, bias = debias_gyro(imu, config, groundtruth, warn)
     frames = iter_frames(frame_list, sensor.resolution, policy, warn)
     result = track_sequence(frames, camera, config, R_BC=sensor.T_BS[:3, :3], imu=imu,
-                            frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames, on_frame=on_frame)
+                            frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames, on_frame=on_frame,
+                            warn=warn)
     return dataclasses.replace(result, gyro_bias=bias)
 
 
