@@ -4,7 +4,7 @@ rotation and offset; report what it finds on the phone recording").
     python benchmarks/bench_calibrate.py [--seconds 6] [--consistency-runs 30] [--skip-phone]
 
 (a) Renders (`vio simulate --render`, 376x240, fast turns about all axes) with several known camera
-    rotations and camera clock offsets (cam0/data.csv shifted by hand): the rotation error (deg), the
+    rotations and camera clock offsets (vio simulate's camera.clock_offset_s): the rotation error (deg), the
     offset error (ms), each beside its stated 1-sigma, the pairs and the residual; the medians. One
     extra case keeps the default 5 cm lever arm between camera and IMU, which the rotation-only visual
     model reads partly as rotation (a bias growing with lever arm / scene depth).
@@ -52,9 +52,11 @@ def angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
     return float(np.degrees(np.linalg.norm(so3.log(R_a.T @ R_b))))
 
 
-def render(out: Path, T_BC: np.ndarray, seconds: float) -> None:
+def render(out: Path, T_BC: np.ndarray, seconds: float, clock_offset_s: float) -> None:
+    """The render, its camera clock clock_offset_s ahead of the IMU's (camera.clock_offset_s)."""
     T = ",".join(repr(float(x)) for x in T_BC.ravel())
     args = ["simulate", "-o", str(out), "--render", "--duration", str(seconds),
+            "--set", f"camera.clock_offset_s={clock_offset_s!r}",
             "--set", "trajectory.preset=fast_rotation", "--set", "camera.resolution=[376,240]",
             "--set", "camera.focal_length=200", "--set", f"camera.T_BC=[{T}]",
             "--set", "camera.max_observations_per_frame=5",  # tracks.csv only (unused); the images are whole
@@ -65,13 +67,6 @@ def render(out: Path, T_BC: np.ndarray, seconds: float) -> None:
     res = CliRunner().invoke(cli, args)
     if res.exit_code != 0:
         raise SystemExit(res.output)
-
-
-def shift_camera_clock(dataset: Path, shift_s: float) -> None:
-    csv = dataset / "mav0" / "cam0" / "data.csv"
-    lines = csv.read_text().splitlines()
-    rows = [f"{int(t) + int(round(shift_s * 1e9))},{name}" for t, name in (line.split(",") for line in lines[1:])]
-    csv.write_text("\n".join([lines[0], *rows]) + "\n")
 
 
 def visual_error_vs_groundtruth(run, dataset: Path, true_offset_s: float) -> tuple[float, float]:
@@ -118,8 +113,7 @@ def renders(seconds: float) -> None:
             T[:3, :3] = so3.exp(np.radians(angles)) @ DEFAULT_MOUNT
             T[:3, 3] = [lever, 0.0, 0.0]
             ds = Path(tmp) / f"case{k}"
-            render(ds, T, seconds)
-            shift_camera_clock(ds, clock_s)
+            render(ds, T, seconds, clock_s)
             t0 = time.perf_counter()
             run = calibrate_dataset(ds, cfg)
             elapsed = time.perf_counter() - t0

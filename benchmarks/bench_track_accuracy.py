@@ -11,9 +11,11 @@ onto the room through the true pose and projected into every later frame
 (vio_cli.studies.frontend_groundtruth). Rows: the procedural texture as today (the reference, in
 the same run), the photographic texture, then each sensor effect alone on it, texture + blur + noise
 (the target's renders), all effects, the equidistant fisheye; then the fast-rotation preset, today's
-renders and the textured, blurred, noisy ones, each with and without the gyro aid (tracking.use_gyro),
-and the ratio of the track lengths. Errors are in undistorted pixels (tracks.csv's), and in the
-image's own pixels (which differ for the fisheye, whose periphery undistortion stretches).
+renders and the textured, blurred, noisy ones, each with the gyro's prediction, without a gyro (the
+front end's own prediction, the image's global shift) and with no prediction at all, and the ratios
+of the track lengths; "in view" is the bound, the frames each track's point stayed in the image.
+Errors are in undistorted pixels (tracks.csv's), and in the image's own pixels (which differ for
+the fisheye, whose periphery undistortion stretches).
 Effects: blur = 5 ms exposure (8 sub-frames), noise = shot 2.0 + read 1.5 grey levels, vignetting
 0.5, gain = exp(0.3 sin(2 pi t / 4 s)). Fisheye: equidistant, f = 300 px, k = 0 (72 deg off the axis at
 the image's sides, no pixel past 90 deg).
@@ -58,6 +60,11 @@ CASES = [
     ("fisheye, photo + all effects", PHOTO + BLUR + NOISE + VIGNETTING + GAIN + FISHEYE),
 ]
 MEDIAN_PX, OVER_3PX, GYRO_RATIO = 0.3, 0.02, 2.0
+# the fast-rotation runs: the gyro's prediction; without a gyro, the front end's own (the image's
+# global shift by phase correlation); and none at all (KLT from the feature's last position)
+PREDICTIONS = {"gyro": [], "no gyro (global shift)": ["tracking.use_gyro=false"],
+               "no prediction": ["tracking.use_gyro=false", "tracking.global_shift=false",
+                                 "tracking.constant_velocity=false"]}
 
 
 def render(root: Path, name: str, seconds: float, overrides: list[str]) -> tuple[Path, object, float]:
@@ -72,7 +79,8 @@ def render(root: Path, name: str, seconds: float, overrides: list[str]) -> tuple
 def row(name: str, acc, render_s: float) -> str:
     return (f"| {name} | {acc.median_px:.3f} | {acc.p90_px:.2f} | {100 * acc.over_3px:.2f} | "
             f"{acc.median_image_px:.3f} / {100 * acc.over_3px_image:.2f} | {acc.rows_checked} | "
-            f"{acc.mean_frames:.1f} | {acc.median_frames:.0f} | {acc.mean_keyframes:.2f} | {acc.keyframes} | "
+            f"{acc.mean_frames:.1f} | {acc.mean_frames_in_view:.1f} | {acc.median_frames:.0f} | "
+            f"{acc.mean_keyframes:.2f} | {acc.keyframes} | "
             f"{render_s:.0f} |")
 
 
@@ -82,7 +90,8 @@ def main() -> None:
     ap.add_argument("--fast-seconds", type=float, default=3.0, help="length of the fast-rotation sequence")
     args = ap.parse_args()
     header = ("| renders | median px | p90 px | > 3 px % | in image px: median / > 3 px % | rows | frames/track mean "
-              "| median | keyframes/track mean | keyframes | render s |\n|---|---|---|---|---|---|---|---|---|---|---|")
+              "| in view (bound) | median | keyframes/track mean | keyframes | render s |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines, results = [], {}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -95,31 +104,37 @@ def main() -> None:
         for label, overrides in (("procedural (today)", []), ("photo + blur + noise", PHOTO + BLUR + NOISE)):
             folder, ds, render_s = render(root, f"fast {label}", args.fast_seconds,
                                           ["trajectory.preset=fast_rotation", *overrides])
-            for use_gyro in (True, False):
-                cfg = load_config(FrontendConfig, None, [f"tracking.use_gyro={str(use_gyro).lower()}"])
-                acc = track_accuracy(ds, track_dataset(folder, cfg, record_all_frames=True))
-                results[f"fast {label} gyro={use_gyro}"] = acc
-                lines.append(row(f"fast rotation {args.fast_seconds:g} s, {label}, "
-                                 f"{'with' if use_gyro else 'without'} gyro", acc, render_s))
+            for variant, sets in PREDICTIONS.items():
+                acc = track_accuracy(ds, track_dataset(folder, load_config(FrontendConfig, None, sets),
+                                                       record_all_frames=True))
+                results[f"fast {label} {variant}"] = acc
+                lines.append(row(f"fast rotation {args.fast_seconds:g} s, {label}, {variant}", acc, render_s))
                 print(lines[-1], flush=True)
     print(f"\ncommand: {COMMAND} --seconds {args.seconds:g} --fast-seconds {args.fast_seconds:g}")
     print(header)
     print("\n".join(lines))
     ref, target = results["procedural (today)"], results["photo + blur + noise"]
     for label in ("procedural (today)", "photo + blur + noise"):
-        gyro, plain = results[f"fast {label} gyro=True"], results[f"fast {label} gyro=False"]
-        ratio_frames = gyro.mean_frames / plain.mean_frames
-        ratio_kf = gyro.mean_keyframes / plain.mean_keyframes
-        print(f"fast rotation, {label}: gyro / no gyro track length {ratio_frames:.2f}x in frames (mean; median "
-              f"{gyro.median_frames:.0f} vs {plain.median_frames:.0f}), {ratio_kf:.2f}x in keyframes per track "
-              f"({gyro.keyframes} vs {plain.keyframes} keyframes)")
+        gyro = results[f"fast {label} gyro"]
+        for other in ("no gyro (global shift)", "no prediction"):
+            plain = results[f"fast {label} {other}"]
+            ratio_frames = gyro.mean_frames / plain.mean_frames
+            share = (100 * gyro.mean_frames / gyro.mean_frames_in_view,
+                     100 * plain.mean_frames / plain.mean_frames_in_view)
+            print(f"fast rotation, {label}: gyro / {other}: track length {ratio_frames:.2f}x in frames (mean "
+                  f"{gyro.mean_frames:.1f} vs {plain.mean_frames:.1f}; {share[0]:.0f} % vs {share[1]:.0f} % of the "
+                  f"frames in view), > 3 px "
+                  f"{100 * gyro.over_3px:.2f} % vs {100 * plain.over_3px:.2f} %")
     print(f"\nreference (procedural, today's renders): median {ref.median_px:.3f} px, > 3 px "
           f"{100 * ref.over_3px:.2f} %, {ref.mean_frames:.1f} frames per track")
     print(f"target renders (photo + blur + noise): median {target.median_px:.3f} px (target <= {MEDIAN_PX}: "
           f"{'met' if target.median_px <= MEDIAN_PX else 'NOT met'}), > 3 px {100 * target.over_3px:.2f} % "
           f"(target <= {100 * OVER_3PX:g} %: {'met' if target.over_3px <= OVER_3PX else 'NOT met'})")
-    print(f"target (textured, blurred, noisy fast rotation): >= {GYRO_RATIO:g}x longer tracks in frames: "
-          f"{'met' if ratio_frames >= GYRO_RATIO else 'NOT met'} ({ratio_frames:.2f}x)")
+    gyro = results["fast photo + blur + noise gyro"]
+    for other in ("no gyro (global shift)", "no prediction"):
+        ratio = gyro.mean_frames / results[f"fast photo + blur + noise {other}"].mean_frames
+        print(f"target (textured, blurred, noisy fast rotation): >= {GYRO_RATIO:g}x longer tracks with the gyro "
+              f"than with {other}: {'met' if ratio >= GYRO_RATIO else 'NOT met'} ({ratio:.2f}x)")
 
 
 if __name__ == "__main__":

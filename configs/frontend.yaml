@@ -10,6 +10,8 @@ detection:
   border_px: 10               # no detections this close to the border
   fast_threshold: 15          # FAST intensity threshold (0-255)
   shi_tomasi_quality: 0.01    # goodFeaturesToTrack qualityLevel
+  min_eigen_quality: 0.0      # FAST corners ranked by Shi-Tomasi score, below this x the image's best dropped (0: off)
+  eigen_block_size: 7         #   window of that score
   replenish_below: 0.9        # detect when fewer than this fraction of max_features are alive
   blur_ratio: 0.6             # no detection on a frame less sharp than this times the recent median
   blur_window: 15             #   (sharpness: variance of the Laplacian; the last blur_window frames)

@@ -231,10 +231,12 @@ def test_sensor_yaml_time_offset_is_written_read_and_shifts_the_frame_times(tmp_
         read_camera_sensor_yaml(path)
 
 
-def _simulate(out: Path, T_BC: np.ndarray, seconds: float = 4.0) -> None:
-    """Rendered 376x240 frames of fast turns about all axes (fast_rotation + a 20 deg roll/pitch wobble)."""
+def _simulate(out: Path, T_BC: np.ndarray, seconds: float = 4.0, clock_offset_s: float = 0.0) -> None:
+    """Rendered 376x240 frames of fast turns about all axes (fast_rotation + a 20 deg roll/pitch wobble),
+    the camera's clock clock_offset_s ahead of the IMU's (vio simulate's camera.clock_offset_s)."""
     T = ",".join(repr(float(x)) for x in T_BC.ravel())
     args = ["simulate", "-o", str(out), "--render", "--duration", str(seconds),
+            "--set", f"camera.clock_offset_s={clock_offset_s!r}",
             "--set", "trajectory.preset=fast_rotation", "--set", "camera.resolution=[376,240]",
             "--set", "camera.focal_length=200", "--set", f"camera.T_BC=[{T}]"]
     for key, value in (("roll_amplitude_deg", 20), ("roll_frequency_hz", 0.7), ("pitch_amplitude_deg", 20),
@@ -242,14 +244,6 @@ def _simulate(out: Path, T_BC: np.ndarray, seconds: float = 4.0) -> None:
         args += ["--set", f"trajectory.attitude.{key}={value}"]
     res = CliRunner().invoke(cli, args)
     assert res.exit_code == 0, res.output
-
-
-def _shift_camera_clock(dataset: Path, shift_s: float) -> None:
-    """cam0/data.csv stamped by a clock running shift_s ahead of the IMU's: t_cam = t_imu + shift."""
-    csv = dataset / "mav0" / "cam0" / "data.csv"
-    lines = csv.read_text().splitlines()
-    rows = [f"{int(t) + int(round(shift_s * 1e9))},{name}" for t, name in (line.split(",") for line in lines[1:])]
-    csv.write_text("\n".join([lines[0], *rows]) + "\n")
 
 
 @pytest.fixture(scope="module")
@@ -261,8 +255,9 @@ def rendered_with_offset(tmp_path_factory):
     # the default mount's 5 cm lever arm: the camera moves as the body turns, which the rotation-only
     # visual model reads as rotation (0.45 deg here) unless alignment.estimate_parallax models it
     T[:3, 3] = [0.05, 0.0, -0.02]
-    _simulate(root / "sim", T)
-    _shift_camera_clock(root / "sim", 0.0237)
+    # cam0/data.csv stamped by a clock 23.7 ms ahead of the IMU's: t_cam = t_imu + 0.0237, so that
+    # t_imu = t_cam + offset with offset = -0.0237
+    _simulate(root / "sim", T, clock_offset_s=0.0237)
     return root / "sim", T[:3, :3], -0.0237
 
 

@@ -19,7 +19,7 @@ from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig
 from vio_cli.pipeline.track import track_dataset
 from vio_cli.simulation.dataset import load_simulated
-from vio_cli.studies.frontend_groundtruth import ground_truth_errors, track_survival
+from vio_cli.studies.frontend_groundtruth import frames_in_view, ground_truth_errors, track_survival
 
 # EuRoC cam0's lens (k1 = -0.28, k2 = 0.074 at f = 458 px), rescaled to the simulator's f = 315 px
 # so that the distortion in pixels is about the same: k1 (315/458)^2, k2 (315/458)^4
@@ -85,6 +85,9 @@ def test_predictions_keep_tracks_alive_in_fast_rotation(rendered_fast_rotation):
         assert life[name].mean() > 2.0 * life["none"].mean(), name
         assert np.median(err[name]) < 0.7 and np.mean(err[name] > 3.0) < 0.02, name
     assert runs["none"].stats.tracked[1:].min() < 20
+    # the bound: how long each track's point stayed in view; with a prediction the tracks come close
+    in_view = frames_in_view(sim, runs["gyro"].all_frames)
+    assert life["gyro"].mean() >= 0.6 * in_view.mean()
     # the gyro's prediction is the more reliable one: the global shift ignores the rotation's
     # perspective and roll, so a few tracks lock on to the wrong texture
     assert np.mean(err["gyro"] > 3.0) <= np.mean(err["shift"] > 3.0)

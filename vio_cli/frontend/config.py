@@ -18,6 +18,11 @@ class DetectionConfig:
     border_px: int = 10  # no detections closer than this to the image border
     fast_threshold: int = 15  # FAST intensity threshold (0-255)
     shi_tomasi_quality: float = 0.01  # cv2.goodFeaturesToTrack qualityLevel
+    # FAST candidates ranked by their Shi-Tomasi score (the smaller eigenvalue of the gradient matrix
+    # over eigen_block_size pixels), those below min_eigen_quality times the image's best (99th
+    # percentile) dropped: a threshold relative to the image's contrast. 0: ranked by FAST's score
+    min_eigen_quality: float = 0.0
+    eigen_block_size: int = 7
     # detect (only in cells short of features) when fewer than this fraction of max_features are alive
     replenish_below: float = 0.9
     # no detection on a blurred frame: one whose sharpness (variance of the Laplacian) is below
@@ -36,6 +41,10 @@ class DetectionConfig:
             raise ValueError("min_distance_px", "min_distance_px and border_px must be >= 0")
         if not 0 < self.replenish_below <= 1:
             raise ValueError("replenish_below", "must be in (0, 1]")
+        if not 0 <= self.min_eigen_quality < 1:
+            raise ValueError("min_eigen_quality", "must be in [0, 1)")
+        if self.eigen_block_size < 2:
+            raise ValueError("eigen_block_size", "must be at least 2")
         if not 0 <= self.blur_ratio < 1:
             raise ValueError("blur_ratio", "must be in [0, 1)")
         if self.blur_window < 3:

@@ -99,6 +99,13 @@ class FeatureDetector:
                 return np.empty((0, 2), np.float32)
             uv = np.array([k.pt for k in keypoints], dtype=np.float32)
             score = np.array([k.response for k in keypoints], dtype=np.float32)
+            if cfg.min_eigen_quality > 0:
+                # FAST fires on noise and on edges too; KLT needs a gradient in both directions over its
+                # window: rank by the Shi-Tomasi score there, and drop candidates far below the best
+                eig = cv2.cornerMinEigenVal(image, cfg.eigen_block_size)
+                score = eig[uv[:, 1].astype(int), uv[:, 0].astype(int)]
+                good = score >= cfg.min_eigen_quality * float(np.percentile(score, 99))
+                uv, score = uv[good], score[good]
         else:
             corners = cv2.goodFeaturesToTrack(image, maxCorners=budget * 2, qualityLevel=cfg.shi_tomasi_quality,
                                               minDistance=self.min_distance, mask=mask)

@@ -52,6 +52,31 @@ def ground_truth_errors(sim, tracks: Tracks, all_frames: Tracks, in_image: bool 
     return np.concatenate(errors) if errors else np.empty(0)
 
 
+def frames_in_view(sim, all_frames: Tracks, margin_px: float = 8.0) -> np.ndarray:
+    """Per track (feature ids in increasing order): the frames from its detection until its true point
+    leaves the image (or goes behind the camera), detection included. A tracker that never lost a
+    visible point would keep each track this long: the bound on track_survival."""
+    ids, first = np.unique(all_frames.feature_id, return_index=True)
+    birth_t = all_frames.t_ns[first]
+    birth_k = _frame_index(sim, birth_t)
+    points = np.empty((len(ids), 3))
+    for k in np.unique(birth_k):
+        rows = birth_k == k
+        points[rows] = backproject_to_walls(sim, sim.camera_pose(int(k)), all_frames.uv[first[rows]], distorted=False)
+    length = np.ones(len(ids), np.int64)
+    alive = np.ones(len(ids), bool)
+    for k in range(int(birth_k.min()) + 1, len(sim.frame_stamp_ns)):
+        todo = alive & (birth_k < k)
+        if not todo.any():
+            continue
+        uv, depth = project_points(sim, sim.camera_pose(k), points[todo], distorted=True)
+        seen = (depth > 0) & sim.camera.model.inside(uv, margin_px)
+        idx = np.flatnonzero(todo)
+        length[idx[seen]] += 1
+        alive[idx[~seen]] = False
+    return length
+
+
 def track_survival(all_frames: Tracks) -> np.ndarray:
     """Number of frames each track lived (observations per feature id)."""
     _, counts = np.unique(all_frames.feature_id, return_counts=True)
@@ -72,6 +97,7 @@ class TrackAccuracy:
     keyframes: int
     median_image_px: float  # the same rows' error in the image's (distorted) pixels
     over_3px_image: float
+    mean_frames_in_view: float  # the bound: frames each track's point stayed in view (frames_in_view)
 
 
 def track_accuracy(sim, result) -> TrackAccuracy:
@@ -84,4 +110,5 @@ def track_accuracy(sim, result) -> TrackAccuracy:
                          over_3px=float(np.mean(err > 3.0)), rows_checked=len(err), mean_frames=float(frames.mean()),
                          median_frames=float(np.median(frames)), mean_keyframes=float(lengths.mean()),
                          keyframes=int(result.stats.is_keyframe.sum()), median_image_px=float(np.median(err_image)),
-                         over_3px_image=float(np.mean(err_image > 3.0)))
+                         over_3px_image=float(np.mean(err_image > 3.0)),
+                         mean_frames_in_view=float(frames_in_view(sim, result.all_frames).mean()))
