@@ -41,3 +41,13 @@ def test_every_config_file_is_covered_and_the_pipeline_names_existing_ones():
     cfg = load_config(PipelineConfig, CONFIGS / "pipeline.yaml")
     for stage in ("track", "preintegrate", "optimize", "evaluate"):
         assert (CONFIGS / getattr(cfg, stage)).is_file(), stage
+
+
+@pytest.mark.parametrize("value", [".inf", "-.inf", ".nan", "1e400", "[.inf,0,0]"])
+def test_non_finite_numbers_are_refused_naming_the_key(value):
+    from vio_cli.config import ConfigError, load_config
+    from vio_cli.frontend.config import FrontendConfig
+
+    key = "tracking.gyro_bias" if value.startswith("[") else "detection.min_distance_px"
+    with pytest.raises(ConfigError, match=rf"key '{key}(\[0\])?' must be a finite number"):
+        load_config(FrontendConfig, None, [f"{key}={value}"])

@@ -9,6 +9,7 @@ Command-line overrides use the same dotted keys: ``--set noise.gyro_noise_densit
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from pathlib import Path
@@ -71,8 +72,8 @@ def _coerce(value: Any, tp: Any, key: str, source: str):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(source, f"key '{key}' must be a number; got {value!r}")
         value = float(value)
-        if value != value:  # NaN
-            raise ConfigError(source, f"key '{key}' must not be NaN")
+        if not math.isfinite(value):  # NaN, .inf, or a literal beyond float range (1e400)
+            raise ConfigError(source, f"key '{key}' must be a finite number; got {value!r}")
         return value
     if tp is str:
         if not isinstance(value, str):

@@ -33,7 +33,8 @@ def _stage_progress(bars: ProgressBars, name: str):
               help="Output ASL folder (with --runs: the folder holding run_000/, run_001/, ...).")
 @config_option
 @set_option
-@click.option("--seed", type=int, default=0, show_default=True, help="Noise realisation (bit-for-bit reproducible).")
+@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=0, show_default=True,
+              help="Noise realisation (bit-for-bit reproducible).")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Monte Carlo realisations: OUTDIR/run_000 ... with seeds SEED, SEED+1, ...")
 @click.option("--render", is_flag=True, help="Also render grayscale PNGs of the textured room (mav0/cam0/data/).")
