@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from vio_cli.data import ImuSamples
+from vio_cli.evaluation.statistics import gaussian_kl
 from vio_cli.geometry import so3
-from vio_cli.imu.factor_math import correct_for_bias
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.imu.preintegration import (
     consecutive_intervals,
@@ -231,13 +231,6 @@ def test_keyframe_times_at_rate_and_groundtruth_biases(euroc_v1_02_imu):
 # covariance: Monte Carlo (paper Fig. 13)
 
 
-def gaussian_kl(S_sample: np.ndarray, S_model: np.ndarray) -> float:
-    """KL( N(0, S_sample) || N(0, S_model) )."""
-    d = len(S_model)
-    M = np.linalg.solve(S_model, S_sample)
-    return 0.5 * (np.trace(M) - d - np.linalg.slogdet(M)[1])
-
-
 def test_monte_carlo_covariance_matches_eq_63(record_property):
     n_steps, n_copies = 100, 4000
     rng = np.random.default_rng(8)
@@ -298,38 +291,11 @@ def test_monte_carlo_covariance_matches_eq_63(record_property):
 
 
 def test_first_order_bias_correction_fig_11():
-    rng = np.random.default_rng(9)
-    n_trials, n_samples = 40, 100
+    from vio_cli.studies.bias_correction import bias_correction_errors
+
     magnitudes = np.array([0.04, 0.08, 0.12, 0.16, 0.2])
-    gyro = rng.normal(0, 0.5, (n_trials, n_samples, 3))
-    acc = rng.normal(0, 2.0, (n_trials, n_samples, 3)) + [0, 0, G]
-    dt = np.full(n_samples, 0.005)
-    bias_g = rng.normal(0, 0.01, (n_trials, 3))
-    bias_a = rng.normal(0, 0.1, (n_trials, 3))
-    unit = rng.normal(size=(n_trials, 2, 3))
-    unit /= np.linalg.norm(unit, axis=2, keepdims=True)
-
-    offsets = np.arange(n_trials + 1) * n_samples
-    flat_g, flat_a, flat_dt = gyro.reshape(-1, 3), acc.reshape(-1, 3), np.tile(dt, n_trials)
-    base = preintegrate_sequences(flat_g, flat_a, flat_dt, offsets, bias_g, bias_a, EUROC_NOISE)
-    t = np.arange(n_samples + 1, dtype=np.int64) * 5_000_000
-    pre = preintegrate_intervals(ImuSamples(t, gyro[0], gyro[0]), [0] * n_trials, [t[-1]] * n_trials,
-                                 bias_g, bias_a, EUROC_NOISE, GRAVITY)  # a Preintegrated to hold `base`
-    pre = type(pre)(**{**pre.__dict__, **base})
-
-    errors = np.zeros((len(magnitudes), 3))  # median over trials of the dR [rad], dv, dp errors
-    changes = np.zeros((len(magnitudes), 3))  # median size of the correction itself
-    for i, mag in enumerate(magnitudes):
-        dbg, dba = mag * unit[:, 0], mag * unit[:, 1]
-        again = preintegrate_sequences(flat_g, flat_a, flat_dt, offsets, bias_g + dbg, bias_a + dba, EUROC_NOISE)
-        e, c = np.zeros((n_trials, 3)), np.zeros((n_trials, 3))
-        for k in range(n_trials):
-            dR, dv, dp = correct_for_bias(pre, k, bias_g[k] + dbg[k], bias_a[k] + dba[k])
-            e[k] = [np.linalg.norm(so3.log(dR.T @ again["dR"][k])), np.linalg.norm(dv - again["dv"][k]),
-                    np.linalg.norm(dp - again["dp"][k])]
-            c[k] = [np.linalg.norm(so3.log(pre.dR[k].T @ again["dR"][k])), np.linalg.norm(pre.dv[k] - again["dv"][k]),
-                    np.linalg.norm(pre.dp[k] - again["dp"][k])]
-        errors[i], changes[i] = np.median(e, axis=0), np.median(c, axis=0)
+    result = bias_correction_errors(magnitudes)
+    errors, changes = result.errors, result.changes
     print("Fig. 11 median errors [rad, m/s, m] per magnitude", dict(zip(magnitudes, errors.round(7).tolist())))
     # quadratic: error ratio between magnitudes ~ square of the magnitude ratio
     ratio = errors[-1] / errors[0]

@@ -269,7 +269,7 @@ def test_inverse_jacobian_and_log_near_pi():
 
 
 def test_yaw_pitch_roll_inverts_the_zyx_euler_rotation():
-    from vio_cli.simulation.trajectory import euler_zyx_to_rotation
+    from vio_cli.geometry.rigid import euler_zyx_to_rotation
 
     rng = np.random.default_rng(3)
     yaw, roll = rng.uniform(-np.pi, np.pi, (2, 200))

@@ -53,3 +53,30 @@ def gravity_aligned_rotation(acc_mean: np.ndarray) -> np.ndarray:
     if s < 1e-12:
         return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
     return so3.exp(axis / s * np.arctan2(s, c))
+
+
+def euler_zyx_to_rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
+    """R_WB = Rz(yaw) Ry(pitch) Rx(roll), stacked (N,3,3)."""
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cr, sr = np.cos(roll), np.sin(roll)
+    R = np.empty(np.shape(yaw) + (3, 3))
+    R[..., 0, 0] = cy * cp
+    R[..., 0, 1] = cy * sp * sr - sy * cr
+    R[..., 0, 2] = cy * sp * cr + sy * sr
+    R[..., 1, 0] = sy * cp
+    R[..., 1, 1] = sy * sp * sr + cy * cr
+    R[..., 1, 2] = sy * sp * cr - cy * sr
+    R[..., 2, 0] = -sp
+    R[..., 2, 1] = cp * sr
+    R[..., 2, 2] = cp * cr
+    return R
+
+
+def euler_zyx_rates_to_body_rate(pitch, roll, dyaw, dpitch, droll) -> np.ndarray:
+    """B_omega_WB = vee(R^T dR/dt) for R = Rz Ry Rx (the kinematics of eq. 29)."""
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cr, sr = np.cos(roll), np.sin(roll)
+    return np.stack([droll - dyaw * sp,
+                     dpitch * cr + dyaw * sr * cp,
+                     -dpitch * sr + dyaw * cr * cp], axis=-1)
