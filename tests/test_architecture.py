@@ -39,8 +39,8 @@ ALLOWED = {
     "cli": {"data", "geometry", "io", "config", "imu", "frontend", "backend", "evaluation", "calibration",
             "pipeline"},
 }
-# the one command that makes simulated datasets
-EXCEPTIONS = {("vio_cli.cli.commands.simulate", "simulation")}
+# the one command that makes simulated datasets, and the one that runs the paper's studies
+EXCEPTIONS = {("vio_cli.cli.commands.simulate", "simulation"), ("vio_cli.cli.commands.paper", "studies")}
 HEAVY = ("gtsam", "numba", "cv2", "evo", "scipy", "matplotlib")
 
 

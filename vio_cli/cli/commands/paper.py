@@ -6,7 +6,7 @@ import click
 
 from vio_cli.cli.common import console
 
-# the figures vio_cli.pipeline.paper.FIGURES computes (listed here so that --help imports nothing heavy)
+# the figures vio_cli.studies.paper.FIGURES computes (listed here so that --help imports nothing heavy)
 FIGURE_NAMES = ("fig11", "fig12", "fig13")
 
 
@@ -22,7 +22,7 @@ def command(figure, out_dir, runs, quick):
     integration error; log-likelihood under rigid transformations), fig13 (KL divergence of the
     rotation covariance near gimbal lock). summary.md puts our figures beside the paper's statements.
     """
-    from vio_cli.pipeline.paper import FIGURES, run_paper_figure
+    from vio_cli.studies.paper import FIGURES, run_paper_figure
 
     assert set(FIGURES) == set(FIGURE_NAMES)
     result, written = run_paper_figure(figure, out_dir, quick=quick, runs=runs)

@@ -1,8 +1,8 @@
 """`vio paper FIGURE`: one of the paper's experiments, as a PNG, the CSV behind it and a summary.md
 that puts our figures beside the paper's own statements.
 
-The figures are computed by vio_cli.studies (bias_correction: Fig. 11; euler_vs_manifold: Fig. 12,
-13); this module only runs them at full or --quick size, draws and writes.
+The figures are computed by the other study modules (bias_correction: Fig. 11; euler_vs_manifold:
+Fig. 12, 13); this module only runs them at full or --quick size, draws and writes.
 """
 
 from __future__ import annotations
