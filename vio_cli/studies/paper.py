@@ -1,8 +1,9 @@
 """`vio paper FIGURE`: one of the paper's experiments, as a PNG, the CSV behind it and a summary.md
 that puts our figures beside the paper's own statements.
 
-The figures are computed by the other study modules (bias_correction: Fig. 11; euler_vs_manifold:
-Fig. 12, 13); this module only runs them at full or --quick size, draws and writes.
+The figures are computed by the other study modules (consistency: Fig. 9, its runs a sweep on every
+core or a Dask cluster; bias_correction: Fig. 11; euler_vs_manifold: Fig. 12, 13); this module only
+runs them at full or --quick size, draws and writes.
 """
 
 from __future__ import annotations
@@ -15,6 +16,16 @@ from typing import Callable
 import numpy as np
 
 from vio_cli.io.atomic import write_files
+from vio_cli.io.errors import InputError
+from vio_cli.studies.sweep import SweepItem, SweepOptions, run_sweep
+
+
+@dataclass(frozen=True)
+class FigureRequest:
+    quick: bool = False
+    runs: int | None = None  # Monte Carlo runs / trials (None: the figure's own)
+    out_dir: Path = Path(".")  # where the figure goes; sweeps keep their items in out_dir/items
+    sweep: SweepOptions = SweepOptions()
 
 
 @dataclass(frozen=True)
@@ -45,7 +56,8 @@ def _pyplot():
     return plt
 
 
-def fig11(quick: bool, runs: int | None) -> PaperFigure:
+def fig11(req: FigureRequest) -> PaperFigure:
+    quick, runs = req.quick, req.runs
     from vio_cli.studies.bias_correction import bias_correction_errors
 
     magnitudes = np.linspace(0.04, 0.2, 5 if quick else 9)
@@ -75,7 +87,8 @@ def fig11(quick: bool, runs: int | None) -> PaperFigure:
     return PaperFigure("fig11", _png(fig), csv, summary)
 
 
-def fig12(quick: bool, runs: int | None) -> PaperFigure:
+def fig12(req: FigureRequest) -> PaperFigure:
+    quick, runs = req.quick, req.runs
     from vio_cli.studies.euler_vs_manifold import integration_errors, log_likelihood_under_transformations
 
     rates = np.linspace(1.0, 3.0, 3 if quick else 9)
@@ -119,7 +132,8 @@ def fig12(quick: bool, runs: int | None) -> PaperFigure:
     return PaperFigure("fig12", _png(fig), "\n".join(rows) + "\n", summary)
 
 
-def fig13(quick: bool, runs: int | None) -> PaperFigure:
+def fig13(req: FigureRequest) -> PaperFigure:
+    quick, runs = req.quick, req.runs
     from vio_cli.studies.euler_vs_manifold import covariance_kl_vs_pitch
 
     pitches = np.array([0, 30, 60, 75, 85, 88, 89.5]) if quick else np.array([0, 15, 30, 45, 60, 70, 80, 85, 87,
@@ -148,7 +162,59 @@ def fig13(quick: bool, runs: int | None) -> PaperFigure:
     return PaperFigure("fig13", _png(fig), csv, summary)
 
 
-FIGURES: dict[str, tuple[Callable[[bool, int | None], PaperFigure], str]] = {
+# Fig. 9's real-time estimate is consistent with 1 cm position relinearisation (the default 5 cm, chosen
+# for speed at real scale, leaves it overconfident: README, "The one thing that got worse")
+FIG9_OPTIMIZE = ("isam2.relinearize_threshold.position=0.01",)
+
+
+def fig9(req: FigureRequest) -> PaperFigure:
+    from vio_cli.studies.consistency import SKIP_KEYFRAMES, load_runs, nees_run, summarise
+
+    runs = req.runs or (4 if req.quick else 50)
+    duration = 20.0 if req.quick else None
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, FIG9_OPTIMIZE)) for seed in range(runs)]
+    sweep = run_sweep(nees_run, items, req.out_dir, ".npz", req.sweep,
+                      preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
+    if sweep.failed:
+        raise InputError(sweep.items_dir, f"{len(sweep.failed)} of {runs} runs failed ("
+                                          + "; ".join(f"{k}: {v}" for k, v in sorted(sweep.failed.items())) + ")")
+    newest, smoothed = load_runs([sweep.finished[it.key] for it in items])
+    real, smooth = summarise(newest), summarise(smoothed)
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    k = np.arange(len(real["pose"]["average"]))
+    for ax, block in zip(axes, ("pose", "position", "rotation")):
+        lo, hi = real[block]["band"]
+        ax.plot(k, real[block]["average"], lw=1, label="real-time estimate")
+        ax.plot(k, smooth[block]["average"], lw=1, alpha=0.7, label="smoothed estimate")
+        ax.axhspan(lo, hi, color="0.85", label=f"95 % band, {runs} runs")
+        ax.set_title(f"{block} (dof {6 if block == 'pose' else 3})")
+        ax.set_xlabel("keyframe")
+    axes[0].set_ylabel("average NEES (eq. 58)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Fig. 9: consistency of iSAM2 with the preintegrated IMU factors")
+    fig.tight_layout()
+    blocks = ("pose", "position", "rotation")
+    lines = ["keyframe," + ",".join(f"{w}_{b}" for w in ("newest", "smoothed") for b in blocks)]
+    for i in k:
+        lines.append(f"{i}," + ",".join(f"{est[b]['average'][i]:.6f}" for est in (real, smooth)
+                                         for b in ("pose", "position", "rotation")))
+    r = real["pose"]
+    summary = (f"# Fig. 9: average NEES over {runs} Monte Carlo runs\n\n"
+               f"Paper: the estimator is consistent: the average NEES of the pose stays inside the chi-square "
+               f"acceptance band (about [5.0, 7.0] for 6 dof over 50 runs).\n\n"
+               f"Ours ({runs} runs{', 20 s each' if duration else ''}, iSAM2 with "
+               f"{', '.join(FIG9_OPTIMIZE)}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
+               f"{r['median']:.2f}, mean {r['mean']:.2f}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "
+               f"{100 * r['in_band']:.0f} % of keyframes in it ({100 * r['above']:.0f} % above, "
+               f"{100 * r['below']:.0f} % below); position {real['position']['mean']:.2f}, rotation "
+               f"{real['rotation']['mean']:.2f} (3 dof); smoothed pose {smooth['pose']['mean']:.2f}.\n")
+    return PaperFigure("fig9", _png(fig), "\n".join(lines) + "\n", summary)
+
+
+FIGURES: dict[str, tuple[Callable[[FigureRequest], PaperFigure], str]] = {
+    "fig9": (fig9, "average NEES of the real-time pose over Monte Carlo runs, with the chi-square band "
+                   "(Sec. VIII-A2)"),
     "fig11": (fig11, "first-order bias correction error against the bias perturbation (Sec. VIII-A4)"),
     "fig12": (fig12, "Euler-angle integration error against rate and dt; log-likelihood under rigid "
                      "transformations (Sec. VIII-A5)"),
@@ -157,10 +223,11 @@ FIGURES: dict[str, tuple[Callable[[bool, int | None], PaperFigure], str]] = {
 }
 
 
-def run_paper_figure(name: str, out_dir: str | Path, quick: bool = False, runs: int | None = None
-                     ) -> tuple[PaperFigure, list[Path]]:
-    """Compute figure `name` and write OUT/NAME.png, OUT/NAME.csv and OUT/summary.md."""
-    figure = FIGURES[name][0](quick, runs)
+def run_paper_figure(name: str, out_dir: str | Path, quick: bool = False, runs: int | None = None,
+                     sweep: SweepOptions | None = None) -> tuple[PaperFigure, list[Path]]:
+    """Compute figure `name` and write OUT/NAME.png, OUT/NAME.csv and OUT/summary.md (a Monte Carlo
+    figure's runs are sweep items, kept in OUT/items: a re-run skips the finished ones)."""
+    figure = FIGURES[name][0](FigureRequest(quick, runs, Path(out_dir), sweep or SweepOptions()))
     written = write_files(out_dir, {f"{name}.png": figure.png, f"{name}.csv": figure.csv.encode(),
                                     "summary.md": figure.summary.encode()})
     return figure, written

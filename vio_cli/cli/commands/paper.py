@@ -7,7 +7,7 @@ import click
 from vio_cli.cli.common import console
 
 # the figures vio_cli.studies.paper.FIGURES computes (listed here so that --help imports nothing heavy)
-FIGURE_NAMES = ("fig11", "fig12", "fig13")
+FIGURE_NAMES = ("fig9", "fig11", "fig12", "fig13")
 
 
 @click.command("paper")
@@ -17,14 +17,22 @@ FIGURE_NAMES = ("fig11", "fig12", "fig13")
 @click.option("--runs", type=click.IntRange(min=1, max=1_000_000), default=None,
               help="Monte Carlo trials (default: the figure's own; smaller with --quick).")
 @click.option("--quick", is_flag=True, help="A reduced version (what the test suite runs).")
-def command(figure, out_dir, runs, quick):
-    """Reproduce one of the paper's figures: fig11 (first-order bias correction), fig12 (Euler-angle
-    integration error; log-likelihood under rigid transformations), fig13 (KL divergence of the
-    rotation covariance near gimbal lock). summary.md puts our figures beside the paper's statements.
+@click.option("--workers", type=click.IntRange(min=1, max=1024), default=None,
+              help="Monte Carlo runs in parallel on this machine (default: every core; 1: one after another).")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:8786",
+              help="Run the Monte Carlo runs on this Dask scheduler's workers instead (dask.distributed).")
+def command(figure, out_dir, runs, quick, workers, scheduler):
+    """Reproduce one of the paper's figures: fig9 (average NEES over Monte Carlo runs, with the chi-square
+    band), fig11 (first-order bias correction), fig12 (Euler-angle integration error; log-likelihood
+    under rigid transformations), fig13 (KL divergence of the rotation covariance near gimbal lock).
+    summary.md puts our figures beside the paper's statements. Monte Carlo runs are kept in OUT/items
+    (a re-run skips the finished ones) and are the same whether run serially, on every core or on Dask.
     """
     from vio_cli.studies.paper import FIGURES, run_paper_figure
+    from vio_cli.studies.sweep import SweepOptions
 
     assert set(FIGURES) == set(FIGURE_NAMES)
-    result, written = run_paper_figure(figure, out_dir, quick=quick, runs=runs)
+    result, written = run_paper_figure(figure, out_dir, quick=quick, runs=runs,
+                                       sweep=SweepOptions(workers=workers, scheduler=scheduler))
     console.print(result.summary.strip().splitlines()[-1], soft_wrap=True, highlight=False)
     console.print(f"vio paper {figure}: {', '.join(str(p) for p in written)}", soft_wrap=True, highlight=False)

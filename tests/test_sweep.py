@@ -1,0 +1,76 @@
+"""Sweeps (vio_cli.studies.sweep): serial, a local process pool and a real Dask cluster on loopback give
+the same result files; a re-run skips finished items; a failed item is reported and the others
+finish; a worker killed mid-sweep has its items re-run by Dask. And `vio paper fig9` on top."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+from click.testing import CliRunner
+
+from vio_cli.cli.main import cli
+from vio_cli.studies.consistency import nees_run
+from vio_cli.studies.sweep import SweepItem, SweepOptions, run_sweep
+
+ITEMS = [SweepItem(f"seed_{s:04d}", (s, 10.0, ())) for s in range(4)]
+
+
+def _files(result):
+    return {k: p.read_bytes() for k, p in sorted(result.finished.items())}
+
+
+def test_pool_equals_serial_and_a_rerun_skips(tmp_path):
+    serial = run_sweep(nees_run, ITEMS, tmp_path / "serial", ".npz", SweepOptions(workers=1))
+    pool = run_sweep(nees_run, ITEMS, tmp_path / "pool", ".npz", SweepOptions(workers=2))
+    assert not serial.failed and not pool.failed and len(serial.finished) == 4
+    assert _files(serial) == _files(pool)
+    seen = []
+    again = run_sweep(nees_run, ITEMS, tmp_path / "pool", ".npz", SweepOptions(workers=2),
+                      on_item=lambda key, ok: seen.append(key))
+    assert sorted(again.skipped) == [it.key for it in ITEMS] and seen == []
+
+
+def test_a_failed_item_is_reported_and_the_others_finish(tmp_path):
+    items = ITEMS[:2] + [SweepItem("seed_bad", (-1, 10.0, ()))]  # a negative seed: the simulator refuses it
+    result = run_sweep(nees_run, items, tmp_path, ".npz", SweepOptions(workers=2))
+    assert set(result.finished) == {"seed_0000", "seed_0001"} and set(result.failed) == {"seed_bad"}
+    assert "seed_bad" in result.describe() and not (tmp_path / "items" / "seed_bad.npz").exists()
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+    yield cluster
+    cluster.close()
+
+
+def test_dask_scheduler_gives_the_serial_results(dask_cluster, tmp_path):
+    args = ["paper", "fig9", "--quick", "--runs", "4"]
+    serial = CliRunner().invoke(cli, args + ["-o", str(tmp_path / "serial"), "--workers", "1"])
+    dask = CliRunner().invoke(cli, args + ["-o", str(tmp_path / "dask"), "--scheduler", dask_cluster.scheduler_address])
+    assert serial.exit_code == 0, serial.output
+    assert dask.exit_code == 0, dask.output
+    for name in ("fig9.csv", "summary.md", *(f"items/seed_{s:04d}.npz" for s in range(4))):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
+
+
+def test_a_worker_killed_mid_sweep_has_its_items_rerun(dask_cluster, tmp_path):
+    victim = next(iter(dask_cluster.workers.values())).process.process.pid
+    killed = []
+
+    def kill_once(key, ok):
+        if not killed:
+            os.kill(victim, signal.SIGKILL)
+            killed.append(key)
+
+    items = [SweepItem(f"seed_{s:04d}", (s, 10.0, ())) for s in range(8)]
+    result = run_sweep(nees_run, items, tmp_path, ".npz", SweepOptions(scheduler=dask_cluster.scheduler_address),
+                       on_item=kill_once)
+    assert killed and not result.failed and len(result.finished) == 8
+    serial = run_sweep(nees_run, items[:3], tmp_path / "serial", ".npz", SweepOptions(workers=1))
+    for key, path in serial.finished.items():
+        assert path.read_bytes() == result.finished[key].read_bytes()
