@@ -34,6 +34,24 @@ class GroundTruth:
         return (t_ns >= self.t_ns[0]) & (t_ns <= self.t_ns[-1])
 
 
+def central_difference_velocity(t_ns: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """World velocity from positions alone (motion capture, pose topics): central differences
+    (p_{k+1} - p_{k-1}) / (t_{k+1} - t_{k-1}) inside, one-sided at the two ends. Differences of
+    integer ns times: float64 of absolute ns stamps would lose ~256 ns."""
+    t_s = (np.asarray(t_ns, dtype=np.int64) - int(t_ns[0])).astype(float) * 1e-9
+    return np.gradient(np.asarray(p, dtype=float), t_s, axis=0)
+
+
+def groundtruth_from_poses(t_ns, p, q_wxyz, v=None) -> GroundTruth:
+    """Ground truth from poses only (a motion-capture file, a bag's pose topic): the velocity `v` when
+    the source gives it, else by central differences; the biases are unknown there: zero."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    p = np.asarray(p, dtype=float)
+    v = central_difference_velocity(t_ns, p) if v is None else np.asarray(v, dtype=float)
+    zeros = np.zeros_like(p)
+    return GroundTruth(t_ns=t_ns, p=p, q_wxyz=np.asarray(q_wxyz, dtype=float), v=v, bg=zeros, ba=zeros.copy())
+
+
 def interpolate_groundtruth(gt: GroundTruth, t_ns) -> GroundTruth:
     """The ground truth at times t_ns (inside its span): position, velocity and biases linearly,
     rotation along the geodesic R_a Exp(s Log(R_a^T R_b)) between the neighbouring samples."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -70,12 +71,18 @@ class CameraSensor:
 
 @dataclass(frozen=True)
 class CameraFrames:
-    """A camera's image timestamps and file names (relative to `folder`), listed in `source`."""
+    """A camera's image timestamps and file names (relative to `folder`), listed in `source`.
+
+    A recording that holds its images in a stream (a ROS bag) gives `images` instead of files:
+    images(t_ns) yields (t, grayscale uint8 image or None when undecodable, problem) for those frame
+    times, in order, decoding each one only when it is asked for (nothing kept in memory)."""
 
     t_ns: np.ndarray
     filenames: tuple[str, ...]
     folder: Path
     source: Path | None = None
+    images: Callable[[np.ndarray], Iterator[tuple[int, np.ndarray | None, str]]] | None = field(
+        default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)

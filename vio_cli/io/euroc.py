@@ -41,6 +41,7 @@ TIME_OFFSET_COMMENT = ("\n# Camera clock offset: t_imu = t_cam + time_offset_s (
 _DISTORTIONS = {"radial-tangential": ("radial-tangential", 4), "radtan": ("radial-tangential", 4),
                 "equidistant": ("equidistant", 4), "none": ("none", 0), "pinhole": ("none", 0)}
 assert {name for name, _ in _DISTORTIONS.values()} == set(DISTORTION_MODELS)
+DISTORTION_SPELLINGS = _DISTORTIONS  # for the other calibration readers (io/calibration_files.py)
 
 
 class AslLayout:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -22,6 +22,8 @@ class FrameList:
     t_ns: np.ndarray  # (F,) int64
     paths: tuple[Path, ...]
     data_csv: Path
+    # a stream's decoder (CameraFrames.images, a bag); paths then only name the frames in messages
+    images: Callable | None = field(default=None, compare=False, repr=False)
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -43,6 +45,12 @@ def list_frames(frames: CameraFrames, stride: int = 1, on_bad_image: str = "stop
     and the file (on_bad_image="stop") or is dropped with a warning ("skip").
     """
     data_csv = frames.source
+    if frames.images is not None:  # a stream holds every frame it lists; what cannot be decoded shows when read
+        t = np.asarray(frames.t_ns, dtype=np.int64)[::stride]
+        if len(t) < 2:
+            raise InputError(data_csv, f"fewer than 2 usable frames (found {len(t)})")
+        return FrameList(t_ns=t, paths=tuple(frames.folder / name for name in frames.filenames[::stride]),
+                         data_csv=data_csv, images=frames.images)
     keep_t, keep_paths = [], []
     for t, name in list(zip(frames.t_ns, frames.filenames))[::stride]:
         path = frames.folder / name
@@ -85,6 +93,9 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
     would not apply to it (that is a wrong dataset, not a glitch).
     """
     width, height = resolution
+    if frames.images is not None:
+        yield from _iter_stream(frames, width, height, on_bad_image, warn)
+        return
     for t, path in zip(frames.t_ns, frames.paths):
         t0 = time.perf_counter()
         image = decode_image(path)
@@ -99,6 +110,29 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
         if image.shape != (height, width):
             raise InputError(path, f"image is {image.shape[1]}x{image.shape[0]} but cam0/sensor.yaml says "
                                    f"{width}x{height}")
+        yield Frame(t_ns=int(t), image=image, decode_ms=decode_ms)
+
+
+def _iter_stream(frames: FrameList, width: int, height: int, on_bad_image: str, warn: Warn | None) -> Iterator[Frame]:
+    """iter_frames on a stream: the same policy and checks, each image decoded as the front end asks."""
+    stream = frames.images(frames.t_ns)
+    while True:
+        t0 = time.perf_counter()
+        item = next(stream, None)
+        decode_ms = (time.perf_counter() - t0) * 1e3
+        if item is None:
+            return
+        t, image, problem = item
+        where = f"{frames.data_csv}: frame {t}"
+        if image is None:
+            if on_bad_image == "stop":
+                raise InputError(frames.data_csv, f"frame {t}: {problem}")
+            if warn is not None:
+                warn(f"{where}: {problem}; skipping that frame")
+            continue
+        if image.shape != (height, width):
+            raise InputError(frames.data_csv, f"frame {t}: image is {image.shape[1]}x{image.shape[0]} but the "
+                                              f"camera calibration says {width}x{height}")
         yield Frame(t_ns=int(t), image=image, decode_ms=decode_ms)
 
 
