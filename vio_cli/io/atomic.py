@@ -104,3 +104,31 @@ def write_files(folder: str | Path, files: dict[str, bytes]) -> list[Path]:
             tmp.write_bytes(data)
         written.append(folder / name)
     return written
+
+
+@contextlib.contextmanager
+def atomic_output_dir(path: str | Path) -> Iterator[Path]:
+    """Yield a staging folder beside `path`; rename it onto `path` (which must not exist, or be an empty
+    folder) on success, so that a folder of many files appears complete or not at all.
+
+    On any exception (including KeyboardInterrupt) the staging folder and all it holds are removed.
+    """
+    import shutil
+
+    path = Path(path)
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise InputError(path, "exists already (and is not an empty folder); remove it or choose another")
+    ensure_output_dir(path.parent)
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+    except OSError as exc:
+        raise InputError(path, f"cannot write here: {exc.strerror or exc}") from None
+    try:
+        yield staging
+        os.chmod(staging, 0o777 & ~_UMASK)
+        if path.is_dir():
+            path.rmdir()
+        os.replace(staging, path)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise

@@ -280,11 +280,18 @@ class BagDataset:
 
     def camera_sensor(self, camera: str = "cam0") -> CameraSensor:
         self._calibration_file("camera")
-        sensor = self.calibration.camera
         if self.calibration.camera_rate_stated:
-            return sensor
-        t = self._camera_clock_times()
-        return dataclasses.replace(sensor, rate_hz=round((len(t) - 1) / ((t[-1] - t[0]) * 1e-9), 3))
+            return self.calibration.camera
+        return self.camera_sensor_at_rate_of(self._camera_clock_times())
+
+    def camera_sensor_at_rate_of(self, t_ns: np.ndarray) -> CameraSensor:
+        """The camera calibration with, where the files state no frame rate (Kalibr's), the mean rate of
+        the frame times t_ns."""
+        self._calibration_file("camera")
+        if self.calibration.camera_rate_stated:
+            return self.calibration.camera
+        rate = round((len(t_ns) - 1) / ((int(t_ns[-1]) - int(t_ns[0])) * 1e-9), 3)
+        return dataclasses.replace(self.calibration.camera, rate_hz=rate)
 
     def imu(self) -> ImuSamples:
         def read() -> ImuSamples:
@@ -342,7 +349,8 @@ class BagDataset:
 
     def camera_offset_ns(self) -> int:
         """The camera-to-IMU clock offset of the calibration (t_imu = t_cam + offset), in ns."""
-        return int(round(self.camera_sensor().time_offset_s * 1e9))
+        self._calibration_file("camera")
+        return int(round(self.calibration.camera.time_offset_s * 1e9))
 
     def camera_frames(self, camera: str = "cam0") -> CameraFrames:
         """The image messages' times on the IMU clock (shifted by the calibration's time offset)."""

@@ -1,0 +1,39 @@
+"""`vio convert`: a ROS bag (ROS 1 .bag, ROS 2 sqlite3 or MCAP) -> a EuRoC ASL folder."""
+
+from __future__ import annotations
+
+import click
+
+from vio_cli.cli.common import console
+from vio_cli.cli.progress import ProgressBars
+
+
+@click.command("convert")
+@click.argument("bag", type=click.Path())
+@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="The dataset folder to write (must not exist yet, or be empty).")
+@click.option("--imu-topic", default=None, help="sensor_msgs/Imu topic (default: the bag's only one).")
+@click.option("--image-topic", default=None,
+              help="sensor_msgs/Image or CompressedImage topic (default: the bag's only one, or the "
+                   "camchain's rostopic).")
+@click.option("--groundtruth-topic", default=None,
+              help="PoseStamped, TransformStamped or Odometry topic for the ground truth "
+                   "(default: the bag's only one).")
+@click.option("--calibration", "calibration", multiple=True, type=click.Path(dir_okay=False),
+              help="Kalibr camchain / imu YAML or EuRoC cam0 / imu0 sensor.yaml. Repeatable "
+                   "(default: Kalibr's <bag>-camchain-imucam.yaml and <bag>-imu.yaml beside the bag).")
+@click.option("--clock", type=click.Choice(["header", "receive"]), default="header", show_default=True,
+              help="Message times: header stamps (when the sensor measured) or the bag's receive times.")
+def command(bag, out_dir, imu_topic, image_topic, groundtruth_topic, calibration, clock):
+    """Convert BAG into a EuRoC ASL folder: mav0/imu0 (data.csv, sensor.yaml), mav0/cam0 (data.csv,
+    sensor.yaml, data/ with one PNG per raw image, or the compressed image's own PNG/JPEG bytes) and,
+    when the bag has a pose topic, mav0/state_groundtruth_estimate0/data.csv (velocity from an odometry
+    twist or by central differences, biases zero). The folder appears complete or not at all.
+    """
+    from vio_cli.pipeline.convert import convert_bag
+
+    with ProgressBars(console) as bars:
+        run = convert_bag(bag, out_dir, imu_topic=imu_topic, image_topic=image_topic,
+                          groundtruth_topic=groundtruth_topic, calibration=calibration, clock=clock,
+                          hooks=bars.hooks)
+    console.print(f"vio convert: {run.describe()}", soft_wrap=True, highlight=False)
