@@ -88,7 +88,7 @@ def load_groundtruth(path: str | Path) -> GroundTruthTrajectory:
         raise InputError(path, "ground truth not found")
     states = None
     notes: tuple[str, ...] = ()
-    if path.is_dir():
+    if path.is_dir() or path.suffix in (".bag", ".mcap"):  # a dataset: an ASL folder or a ROS bag
         dataset = open_dataset(path)
         source = dataset.file("groundtruth")
         if not dataset.has_groundtruth():

@@ -12,7 +12,7 @@ from vio_cli.config import load_config
 
 
 @click.command("calibrate")
-@click.argument("dataset", type=click.Path(file_okay=False))
+@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", type=click.Path(dir_okay=False), default=None,
               help="Write the corrected cam0 sensor.yaml here (default: print it on stdout).")
 @config_option

@@ -12,7 +12,7 @@ from vio_cli.config import load_config
 
 
 @click.command("optimize")
-@click.argument("dataset", type=click.Path(file_okay=False))
+@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("--preintegrated", "preintegrated", required=True, type=click.Path(dir_okay=False),
               help="Preintegrated intervals (.npz from `vio preintegrate`) between the keyframes.")
 @click.option("--tracks", "tracks", required=True, type=click.Path(dir_okay=False),

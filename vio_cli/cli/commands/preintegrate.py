@@ -32,7 +32,7 @@ def intervals_table(pre):
 
 
 @click.command("preintegrate")
-@click.argument("dataset", type=click.Path(file_okay=False))
+@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("--keyframes", "keyframes_path", type=click.Path(dir_okay=False), default=None,
               help="Keyframe times: a tracks.csv (its distinct timestamps) or a file of integer ns timestamps, "
                    "one per line.")

@@ -16,7 +16,7 @@ from vio_cli.pipeline.graph import STAGE_NAMES
 
 
 @click.command("run")
-@click.argument("dataset", type=click.Path(file_okay=False))
+@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
               help="Pipeline YAML (configs/pipeline.yaml): per-stage config files and chaining options.")
@@ -26,7 +26,7 @@ from vio_cli.pipeline.graph import STAGE_NAMES
 @click.option("--tracks", "use_dataset_tracks", is_flag=True,
               help="Use the dataset's own tracks.csv (a simulated one) and skip the front end.")
 def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tracks):
-    """Run the whole pipeline on DATASET (a EuRoC ASL folder), writing every stage's files into OUT.
+    """Run the whole pipeline on DATASET (a EuRoC ASL folder or a ROS bag), writing every stage's files into OUT.
 
     Evaluation runs only where the dataset has ground truth. A second run with nothing
     changed does no work and says so; editing a stage's config re-runs from that stage.

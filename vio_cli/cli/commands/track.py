@@ -11,7 +11,7 @@ from vio_cli.frontend.config import FrontendConfig, ImageConfig
 
 
 @click.command("track")
-@click.argument("dataset", type=click.Path(file_okay=False))
+@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="tracks.csv to write (frontend_stats.csv is written beside it).")
 @config_option

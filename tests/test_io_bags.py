@@ -1,0 +1,218 @@
+"""ROS bags in (vio_cli/io/bag.py) and `vio convert`: sample_data/ written into ROS 1, ROS 2 sqlite3 and
+ROS 2 MCAP bags with rosbags, converted back (IMU values and pixels identical, ground truth to 1e-9),
+the front end on a bag against the front end on its converted folder, every encoding, the bad inputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from vio_cli.cli.main import cli
+from vio_cli.io.bag import BagDataset, header_stamp_ns
+from vio_cli.io.bag_write import BagWriter, write_dataset_bag
+from vio_cli.io.dataset import open_dataset
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "sample_data"
+SENSORS = [str(SAMPLE / "mav0" / "cam0" / "sensor.yaml"), str(SAMPLE / "mav0" / "imu0" / "sensor.yaml")]
+BAG_NAMES = {"ros1": "sample.bag", "sqlite3": "sample_sqlite3", "mcap": "sample_mcap"}
+
+
+def _vio(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def _one_line_error(res, *fragments: str) -> str:
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1, res.output
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+def write_kalibr_beside(bag: Path, dataset) -> None:
+    """Kalibr's camchain and imu files for `bag` (named as Kalibr names them), from `dataset`'s sensors."""
+    cam, imu = dataset.camera_sensor(), dataset.imu_sensor()
+    stem = bag.name if bag.is_dir() else bag.stem
+    camchain = {"cam0": {"camera_model": "pinhole", "intrinsics": list(cam.intrinsics),
+                         "distortion_model": {"radial-tangential": "radtan"}.get(cam.distortion_model,
+                                                                                 cam.distortion_model),
+                         "distortion_coeffs": list(cam.distortion_coefficients), "resolution": list(cam.resolution),
+                         "T_cam_imu": np.linalg.inv(cam.T_BS).tolist(), "timeshift_cam_imu": cam.time_offset_s,
+                         "rostopic": "/cam0/image_raw"}}
+    imu_doc = {"imu0": {"accelerometer_noise_density": imu.acc_noise_density,
+                        "accelerometer_random_walk": imu.acc_random_walk,
+                        "gyroscope_noise_density": imu.gyro_noise_density,
+                        "gyroscope_random_walk": imu.gyro_random_walk, "update_rate": imu.rate_hz,
+                        "rostopic": "/imu0"}}
+    (bag.parent / f"{stem}-camchain-imucam.yaml").write_text(yaml.safe_dump(camchain))
+    (bag.parent / f"{stem}-imu.yaml").write_text(yaml.safe_dump(imu_doc))
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("bags")
+    sample = open_dataset(SAMPLE)
+    out = {}
+    for storage, name in BAG_NAMES.items():
+        out[storage] = write_dataset_bag(sample, root / name, storage)
+        write_kalibr_beside(out[storage], sample)
+    return out
+
+
+@pytest.mark.parametrize("storage", list(BAG_NAMES))
+def test_round_trip_identical(bags, tmp_path, storage):
+    out = tmp_path / "converted"
+    res = _vio("convert", bags[storage], "-o", out, "--calibration", SENSORS[0], "--calibration", SENSORS[1])
+    assert res.exit_code == 0, res.output
+    assert "velocity from the odometry twist; biases zero" in res.output
+    sample, back = open_dataset(SAMPLE), open_dataset(out)
+    a, b = sample.imu(), back.imu()
+    assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.gyro, b.gyro) and np.array_equal(a.acc, b.acc)
+    fa, fb = sample.camera_frames(), back.camera_frames()
+    assert np.array_equal(fa.t_ns, fb.t_ns) and len(fa.t_ns) == 150
+    for name_a, name_b in zip(fa.filenames, fb.filenames):
+        pa = cv2.imread(str(fa.folder / name_a), cv2.IMREAD_UNCHANGED)
+        pb = cv2.imread(str(fb.folder / name_b), cv2.IMREAD_UNCHANGED)
+        assert pa.dtype == pb.dtype and np.array_equal(pa, pb)
+    ga, gb = sample.groundtruth(), back.groundtruth()
+    assert np.array_equal(ga.t_ns, gb.t_ns)
+    for x, y in ((ga.p, gb.p), (ga.q_wxyz, gb.q_wxyz), (ga.v, gb.v)):
+        assert np.abs(x - y).max() <= 1e-9
+    assert not gb.bg.any() and not gb.ba.any()  # a bag has no biases: zero, and the output says so
+    assert np.allclose(sample.camera_sensor().T_BS, back.camera_sensor().T_BS, atol=0, rtol=0)
+
+
+def test_kalibr_calibration_and_header_stamps(bags):
+    """A bag opened directly finds Kalibr's files beside it: T_BS is the inverse of T_cam_imu; the
+    frame listing reads header stamps from the raw bytes, equal to the deserialized ones."""
+    sample = open_dataset(SAMPLE)
+    for bag in bags.values():
+        ds = open_dataset(bag)
+        assert isinstance(ds, BagDataset)
+        cam = ds.camera_sensor()
+        assert np.abs(cam.T_BS - sample.camera_sensor().T_BS).max() < 1e-12
+        assert cam.intrinsics == sample.camera_sensor().intrinsics
+        assert cam.rate_hz == pytest.approx(10.0)  # Kalibr states none: the bag's
+        assert ds.imu_sensor().gyro_noise_density == sample.imu_sensor().gyro_noise_density
+        with ds._reader() as reader:
+            conn = next(c for c in reader.connections if c.topic == ds.image_topic)
+            for _, _, raw in reader.messages(connections=[conn]):
+                msg = reader.deserialize(raw, conn.msgtype)
+                assert header_stamp_ns(raw, reader.is2) == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+def test_track_on_bag_equals_track_on_folder(bags, tmp_path):
+    converted = tmp_path / "converted"
+    assert _vio("convert", bags["ros1"], "-o", converted).exit_code == 0  # Kalibr files beside the bag
+    for source, name in ((bags["mcap"], "bag"), (converted, "folder")):
+        res = _vio("track", source, "-o", tmp_path / name / "tracks.csv")
+        assert res.exit_code == 0, res.output
+    assert (tmp_path / "bag" / "tracks.csv").read_text() == (tmp_path / "folder" / "tracks.csv").read_text()
+    res = _vio("preintegrate", bags["mcap"], "--keyframes", tmp_path / "bag" / "tracks.csv", "-o", tmp_path / "a.npz")
+    assert res.exit_code == 0, res.output
+    res = _vio("preintegrate", converted, "--keyframes", tmp_path / "folder" / "tracks.csv", "-o", tmp_path / "b.npz")
+    assert res.exit_code == 0, res.output
+    a, b = np.load(tmp_path / "a.npz"), np.load(tmp_path / "b.npz")
+    for key in ("dR", "dv", "dp", "cov"):
+        assert np.array_equal(a[key], b[key])
+
+
+def _small_dataset_bag(path: Path, storage: str, images, encoding=None, compressed_format=None,
+                       image_topics=("/cam0/image_raw",), imu=True, stamps=None):
+    """A short bag: 40 IMU samples at 200 Hz and `images` at 20 Hz on each image topic."""
+    t0 = 1_600_000_000_000_000_000
+    with BagWriter(path, storage) as bag:
+        if imu:
+            for k in range(40):
+                t = t0 + k * 5_000_000
+                bag.write("/imu0", bag.imu_message(t, (0.01 * k, 0, 0), (0, 0, 9.81)), t)
+        for k, pixels in enumerate(images):
+            t = t0 + k * 50_000_000 if stamps is None else stamps[k]
+            for topic in image_topics:
+                if compressed_format:
+                    ok, data = cv2.imencode(f".{compressed_format}", pixels)
+                    msg = bag.compressed_image_message(t, data.tobytes(), compressed_format)
+                else:
+                    msg = bag.image_message(t, pixels, encoding)
+                bag.write(topic, msg, t0 + k * 50_000_000)
+    return path
+
+
+def _sensor_files(tmp_path: Path, width: int, height: int) -> list[str]:
+    cam = (SAMPLE / "mav0" / "cam0" / "sensor.yaml").read_text().replace("resolution: [376, 240]",
+                                                                         f"resolution: [{width}, {height}]")
+    (tmp_path / "cam0.yaml").write_text(cam)
+    return [str(tmp_path / "cam0.yaml"), SENSORS[1]]
+
+
+@pytest.mark.parametrize("encoding, compressed", [("mono8", None), ("mono16", None), ("bgr8", None),
+                                                  ("rgb8", None), (None, "png"), (None, "jpg")])
+def test_encodings(tmp_path, encoding, compressed):
+    """Every encoding converts to identical pixels (JPEG: its own bytes), and the front end's
+    grayscale from the bag equals the one it reads from the converted folder."""
+    rng = np.random.default_rng(0)
+    shape = {"mono8": (24, 32), "mono16": (24, 32)}.get(encoding, (24, 32, 3))
+    dtype = np.uint16 if encoding == "mono16" else np.uint8
+    images = [rng.integers(0, np.iinfo(dtype).max, shape, dtype=dtype) for _ in range(4)]
+    bag = _small_dataset_bag(tmp_path / "small.bag", "ros1", images, encoding, compressed)
+    calib = _sensor_files(tmp_path, 32, 24)
+    res = _vio("convert", bag, "-o", tmp_path / "out", "--calibration", calib[0], "--calibration", calib[1])
+    assert res.exit_code == 0, res.output
+    folder = open_dataset(tmp_path / "out")
+    frames = folder.camera_frames()
+    for pixels, name in zip(images, frames.filenames):
+        written = cv2.imread(str(frames.folder / name), cv2.IMREAD_UNCHANGED)
+        if compressed == "jpg":
+            assert name.endswith(".jpg")
+            continue
+        # `pixels` are in OpenCV's BGR order; the bag holds rgb8 as RGB, the PNG BGR again
+        assert written.dtype == pixels.dtype and np.array_equal(written, pixels)
+    from vio_cli.io.images import iter_frames, list_frames
+
+    ds = BagDataset(bag, calibration=calib)
+    from_bag = [f.image for f in iter_frames(list_frames(ds.camera_frames()), (32, 24))]
+    from_folder = [f.image for f in iter_frames(list_frames(frames), (32, 24))]
+    assert len(from_bag) == 4 and all(np.array_equal(a, b) for a, b in zip(from_bag, from_folder))
+
+
+def test_bad_bags(tmp_path):
+    rng = np.random.default_rng(1)
+    images = [rng.integers(0, 255, (24, 32), dtype=np.uint8) for _ in range(4)]
+    calib = _sensor_files(tmp_path, 32, 24)
+    options = ["--calibration", calib[0], "--calibration", calib[1]]
+
+    def convert(bag: Path, name: str):
+        res = _vio("convert", bag, "-o", tmp_path / name, *options)
+        assert not (tmp_path / name).exists()
+        assert not list(tmp_path.glob(f".{name}.partial-*"))  # the staging folder is gone too
+        return res
+
+    no_imu = _small_dataset_bag(tmp_path / "no_imu.bag", "ros1", images, imu=False)
+    _one_line_error(convert(no_imu, "a"), "no_imu.bag", "no IMU topic", "sensor_msgs/msg/Imu", "/cam0/image_raw")
+    two = _small_dataset_bag(tmp_path / "two.mcap", "mcap", images, image_topics=("/cam0/image_raw", "/cam1/image_raw"))
+    _one_line_error(convert(two, "b"), "two.mcap", "2 candidate image topics", "/cam0/image_raw", "/cam1/image_raw",
+                    "--image-topic")
+    assert _vio("convert", two, "-o", tmp_path / "b2", "--image-topic", "/cam1/image_raw", *options).exit_code == 0
+    good = _small_dataset_bag(tmp_path / "good.bag", "ros1", images)
+    truncated = tmp_path / "truncated.bag"
+    truncated.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    _one_line_error(convert(truncated, "c"), "truncated.bag", "cannot read the bag")
+    yuv = _small_dataset_bag(tmp_path / "yuv.bag", "ros1", [rng.integers(0, 255, (24, 64), dtype=np.uint8)] * 3,
+                             encoding="yuv422")
+    _one_line_error(convert(yuv, "d"), "yuv.bag", "topic /cam0/image_raw", "encoding 'yuv422' is not supported")
+    stamps = [1_600_000_000_000_000_000 + d for d in (0, 50_000_000, 40_000_000, 150_000_000)]
+    back = _small_dataset_bag(tmp_path / "back", "sqlite3", images, stamps=stamps)
+    _one_line_error(convert(back, "e"), "back", "topic /cam0/image_raw", "header stamp", "is not after")
+    # read directly, without calibration files beside it: one line naming what to give; the receive clock takes it
+    _one_line_error(_vio("track", back, "-o", tmp_path / "t" / "tracks.csv"), "no camera calibration")
+    assert _vio("convert", back, "-o", tmp_path / "f", "--clock", "receive", *options).exit_code == 0
+    # no calibration at all: one line naming what to give
+    _one_line_error(_vio("convert", good, "-o", tmp_path / "g"), "good.bag", "no imu calibration", "--calibration")
+    assert not (tmp_path / "g").exists()
