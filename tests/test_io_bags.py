@@ -216,3 +216,43 @@ def test_bad_bags(tmp_path):
     # no calibration at all: one line naming what to give
     _one_line_error(_vio("convert", good, "-o", tmp_path / "g"), "good.bag", "no imu calibration", "--calibration")
     assert not (tmp_path / "g").exists()
+
+
+def test_tumvi_mocap_groundtruth(tmp_path):
+    """A TUM-VI folder: mocap0/data.csv (marker poses, no velocity) with the IMU-to-marker T_BS in its
+    sensor.yaml is read as the body's ground truth (poses to 1e-9, velocity by central differences),
+    and `vio evaluate` takes it where state_groundtruth_estimate0 is absent."""
+    import shutil
+
+    from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz
+
+    folder = tmp_path / "tumvi"
+    shutil.copytree(SAMPLE / "mav0" / "imu0", folder / "mav0" / "imu0")
+    shutil.copytree(SAMPLE / "mav0" / "cam0", folder / "mav0" / "cam0")
+    gt = open_dataset(SAMPLE).groundtruth()
+    T_BM = np.eye(4)
+    T_BM[:3, :3] = quat_wxyz_to_rotation(np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2]))
+    T_BM[:3, 3] = (0.05, -0.02, 0.1)
+    R_WM = gt.R @ T_BM[:3, :3]
+    p_WM = gt.p + gt.R @ T_BM[:3, 3]
+    rows = ["#timestamp [ns], p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z []"]
+    rows += [f"{t}," + ",".join(repr(float(x)) for x in (*p, *q))
+             for t, p, q in zip(gt.t_ns, p_WM, rotation_to_quat_wxyz(R_WM))]
+    (folder / "mav0" / "mocap0").mkdir()
+    (folder / "mav0" / "mocap0" / "data.csv").write_text("\n".join(rows) + "\n")
+    matrix = ", ".join(repr(float(x)) for x in T_BM.reshape(-1))
+    (folder / "mav0" / "mocap0" / "sensor.yaml").write_text(f"sensor_type: visual-inertial\nT_BS:\n  cols: 4\n"
+                                                          f"  rows: 4\n  data: [{matrix}]\n")
+    ds = open_dataset(folder)
+    assert ds.has_groundtruth() and ds.file("groundtruth").parent.name == "mocap0"
+    back = ds.groundtruth()
+    assert np.abs(back.p - gt.p).max() < 1e-9
+    assert np.abs(np.einsum("nji,njk->nik", back.R, gt.R) - np.eye(3)).max() < 1e-9
+    assert np.abs(back.v - gt.v).max() < 2e-3  # central differences at 200 Hz on the 3 m circle
+    res = _vio("evaluate", SAMPLE / "mav0" / "state_groundtruth_estimate0" / "data.csv", folder, "-o",
+               tmp_path / "evaluation")
+    assert res.exit_code == 0, res.output
+    import json
+
+    metrics = json.loads((tmp_path / "evaluation" / "metrics.json").read_text())
+    assert metrics["ate_trans_rmse_m"] < 1e-9

@@ -62,6 +62,23 @@ class AslLayout:
     def groundtruth_csv(self) -> Path:
         return self.mav0 / "state_groundtruth_estimate0" / "data.csv"
 
+    @property
+    def mocap_csv(self) -> Path:
+        """TUM-VI's motion-capture ground truth (p, q w-first, no velocity or bias)."""
+        return self.mav0 / "mocap0" / "data.csv"
+
+    @property
+    def mocap_sensor(self) -> Path:
+        return self.mav0 / "mocap0" / "sensor.yaml"
+
+    @property
+    def groundtruth_file(self) -> Path:
+        """The ground truth there is: EuRoC's state estimate, else TUM-VI's motion capture (the EuRoC
+        name when neither exists, for messages)."""
+        if not self.groundtruth_csv.is_file() and self.mocap_csv.is_file():
+            return self.mocap_csv
+        return self.groundtruth_csv
+
     def camera_csv(self, camera: str = "cam0") -> Path:
         return self.mav0 / camera / "data.csv"
 
@@ -111,7 +128,7 @@ class EurocDataset:
     def file(self, part: str, camera: str = "cam0") -> Path:
         paths = {"imu": self.layout.imu_csv, "imu_sensor": self.layout.imu_sensor,
                  "camera_frames": self.layout.camera_csv(camera), "camera_sensor": self.layout.camera_sensor(camera),
-                 "groundtruth": self.layout.groundtruth_csv}
+                 "groundtruth": self.layout.groundtruth_file}
         return paths[part]
 
     def _read(self, key, read):
@@ -138,10 +155,15 @@ class EurocDataset:
         return self._read(("camera_frames", camera), read)
 
     def has_groundtruth(self) -> bool:
-        return self.layout.groundtruth_csv.is_file()
+        return self.layout.groundtruth_file.is_file()
 
     def groundtruth(self) -> GroundTruth:
-        return self._read("groundtruth", lambda: read_groundtruth_csv(self.layout.groundtruth_csv))
+        """EuRoC's state_groundtruth_estimate0, else TUM-VI's mocap0 (read_mocap_csv)."""
+        path = self.layout.groundtruth_file
+        if path == self.layout.mocap_csv:
+            sensor = self.layout.mocap_sensor
+            return self._read("groundtruth", lambda: read_mocap_csv(path, sensor if sensor.is_file() else None))
+        return self._read("groundtruth", lambda: read_groundtruth_csv(path))
 
 
 # ------------------------------------------------------------------------------------------- reading
@@ -289,6 +311,30 @@ def read_groundtruth_csv(path: str | Path) -> GroundTruth:
     q = checked_unit_quaternions(rest[:, 3:7], Path(path), lines)
     return GroundTruth(t_ns=t, p=rest[:, 0:3].copy(), q_wxyz=q, v=rest[:, 7:10].copy(),
                        bg=rest[:, 10:13].copy(), ba=rest[:, 13:16].copy())
+
+
+def read_mocap_csv(path: str | Path, sensor_yaml: str | Path | None = None) -> GroundTruth:
+    """TUM-VI's mav0/mocap0/data.csv (timestamp, p, q w-first: the marker's pose in the world, 120 Hz) as
+    the body's ground truth. With a sensor.yaml whose T_BS is the marker's pose in the body (the
+    IMU-to-marker transform), the body's pose is T_WB = T_WM T_BS^-1; without, the marker is taken as
+    the body. The file has no velocity: central differences of the positions (said in the docs), and no
+    biases: zero."""
+    from vio_cli.data.groundtruth import groundtruth_from_poses
+    from vio_cli.geometry.quaternion import quat_wxyz_to_rotation, rotation_to_quat_wxyz
+
+    path = Path(path)
+    t, rest, lines = read_numeric_table(path, 8)
+    q = checked_unit_quaternions(rest[:, 3:7], path, lines)
+    p = rest[:, 0:3].copy()
+    if sensor_yaml is not None:
+        doc = load_sensor_yaml(sensor_yaml)
+        if "T_BS" in doc:
+            T_BM = _matrix4(doc, "T_BS", Path(sensor_yaml))
+            R_WM = quat_wxyz_to_rotation(q)
+            R_WB = R_WM @ T_BM[:3, :3].T
+            p = p - R_WB @ T_BM[:3, 3]
+            q = rotation_to_quat_wxyz(R_WB)
+    return groundtruth_from_poses(t, p, q)
 
 
 # ------------------------------------------------------------------------------------------- writing
