@@ -201,8 +201,10 @@ def fig9(req: FigureRequest) -> PaperFigure:
                                          for b in ("pose", "position", "rotation")))
     r = real["pose"]
     summary = (f"# Fig. 9: average NEES over {runs} Monte Carlo runs\n\n"
-               f"Paper: the estimator is consistent: the average NEES of the pose stays inside the chi-square "
-               f"acceptance band (about [5.0, 7.0] for 6 dof over 50 runs).\n\n"
+               f"Paper: \"The average NEES approaches the lower bound but, more importantly, it remains below "
+               f"the upper bound at 7.0 (black dots), which assures that the estimator is not overconfident\" "
+               f"(the band [5.0, 7.0] for 6 dof over 50 runs; our target: inside for >= 95 % of the "
+               f"keyframes).\n\n"
                f"Ours ({runs} runs{', 20 s each' if duration else ''}, iSAM2 with "
                f"{', '.join(FIG9_OPTIMIZE)}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
                f"{r['median']:.2f}, mean {r['mean']:.2f}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "
@@ -212,7 +214,90 @@ def fig9(req: FigureRequest) -> PaperFigure:
     return PaperFigure("fig9", _png(fig), "\n".join(lines) + "\n", summary)
 
 
+def _monte_carlo_runs(req: FigureRequest, default_runs: int):
+    from vio_cli.studies.monte_carlo import errors_run, load_errors
+
+    runs = req.runs or (3 if req.quick else default_runs)
+    duration = 20.0 if req.quick else None
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, ())) for seed in range(runs)]
+    sweep = run_sweep(errors_run, items, req.out_dir, ".npz", req.sweep,
+                      preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
+    if sweep.failed:
+        raise InputError(sweep.items_dir, f"{len(sweep.failed)} of {runs} runs failed ("
+                                          + "; ".join(f"{k}: {v}" for k, v in sorted(sweep.failed.items())) + ")")
+    return runs, duration, load_errors([sweep.finished[it.key] for it in items])
+
+
+def fig7(req: FigureRequest) -> PaperFigure:
+    from vio_cli.studies.monte_carlo import rmse_over_runs
+
+    runs, duration, e = _monte_carlo_runs(req, 50)
+    t = (e["isam2_t_ns"][0] - e["isam2_t_ns"][0, 0]) * 1e-9
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.4))
+    rmse = {}
+    for solver, style in (("batch", "-"), ("isam2", "--")):
+        rmse[solver] = (rmse_over_runs(e[f"{solver}_rotation_deg"]), rmse_over_runs(e[f"{solver}_position_m"]))
+        a.plot(t, rmse[solver][0], style, label=solver)
+        b.plot(t, rmse[solver][1], style, label=solver)
+    a.set_ylabel("rotation RMSE [deg]")
+    b.set_ylabel("position RMSE [m]")
+    for ax in (a, b):
+        ax.set_xlabel("time [s]")
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Fig. 7: RMSE over {runs} Monte Carlo runs, batch against iSAM2")
+    fig.tight_layout()
+    lines = ["t_s,batch_rotation_deg,batch_position_m,isam2_rotation_deg,isam2_position_m"]
+    lines += [f"{t[i]:.3f},{rmse['batch'][0][i]:.6e},{rmse['batch'][1][i]:.6e},{rmse['isam2'][0][i]:.6e},"
+              f"{rmse['isam2'][1][i]:.6e}" for i in range(len(t))]
+    mean_pos = {s: float(np.mean(rmse[s][1])) for s in rmse}
+    mean_rot = {s: float(np.mean(rmse[s][0])) for s in rmse}
+    summary = (f"# Fig. 7: iSAM2 against batch smoothing\n\n"
+               f"Paper: \"Fig. 7 shows that the accuracy of iSAM2 is practically the same as the batch "
+               f"estimate\" (our target: iSAM2 within 10 % of batch).\n\n"
+               f"Ours ({runs} runs{', 20 s each' if duration else ''}, --init groundtruth, defaults): position RMSE "
+               f"averaged over time {mean_pos['isam2']:.4f} m (iSAM2) against {mean_pos['batch']:.4f} m (batch), "
+               f"ratio {mean_pos['isam2'] / mean_pos['batch']:.3f}; rotation {mean_rot['isam2']:.4f} against "
+               f"{mean_rot['batch']:.4f} deg, ratio {mean_rot['isam2'] / mean_rot['batch']:.3f}.\n")
+    return PaperFigure("fig7", _png(fig), "\n".join(lines) + "\n", summary)
+
+
+def fig8(req: FigureRequest) -> PaperFigure:
+    runs, duration, e = _monte_carlo_runs(req, 1)
+    err, sigma = e["newest_error"][0], e["newest_sigma"][0]  # the first run, as the paper shows one
+    t = (e["isam2_t_ns"][0] - e["isam2_t_ns"][0, 0]) * 1e-9
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(12, 5), sharex=True)
+    names = ("rotation x [deg]", "rotation y [deg]", "rotation z [deg]", "position x [m]", "position y [m]",
+             "position z [m]")
+    scale = np.array([np.degrees(1.0)] * 3 + [1.0] * 3)
+    for k, ax in enumerate(axes.ravel()):
+        ax.plot(t, err[:, k] * scale[k], lw=1, label="error")
+        ax.fill_between(t, -3 * sigma[:, k] * scale[k], 3 * sigma[:, k] * scale[k], color="0.85", label="3 sigma")
+        ax.set_title(names[k], fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("Fig. 8: real-time pose errors (eq. 57, body frame) with their 3-sigma bounds")
+    fig.tight_layout()
+    lines = ["t_s," + ",".join(f"error_{a},sigma_{a}" for a in ("rx", "ry", "rz", "px", "py", "pz"))]
+    lines += [f"{t[i]:.3f}," + ",".join(f"{err[i, k]:.6e},{sigma[i, k]:.6e}" for k in range(6)) for i in range(len(t))]
+    inside = np.abs(err[10:]) <= 3 * sigma[10:]
+    summary = (f"# Fig. 8: errors and 3-sigma bounds of one run\n\n"
+               f"Paper: \"Fig. 8 reports orientation and position errors with the corresponding 3 sigma bounds, "
+               f"confirming that our approach is consistent. ... the uncertainty on roll and pitch remains "
+               f"bounded. In contrast, global yaw and position cannot be measured and the uncertainty slowly "
+               f"grows over time.\"\n\n"
+               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 defaults, real-time estimate): "
+               f"{100 * inside.mean():.1f} % of the keyframe errors (keyframes 10.. end, 6 axes) inside 3 sigma "
+               f"(99.7 % expected for a Gaussian); per axis " + ", ".join(f"{100 * x:.1f} %" for x in inside.mean(0))
+               + ".\n")
+    return PaperFigure("fig8", _png(fig), "\n".join(lines) + "\n", summary)
+
+
 FIGURES: dict[str, tuple[Callable[[FigureRequest], PaperFigure], str]] = {
+    "fig7": (fig7, "RMSE over Monte Carlo runs, batch against iSAM2 (Sec. VIII-A1)"),
+    "fig8": (fig8, "real-time pose errors with their 3-sigma bounds (Sec. VIII-A1)"),
     "fig9": (fig9, "average NEES of the real-time pose over Monte Carlo runs, with the chi-square band "
                    "(Sec. VIII-A2)"),
     "fig11": (fig11, "first-order bias correction error against the bias perturbation (Sec. VIII-A4)"),

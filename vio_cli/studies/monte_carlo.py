@@ -1,0 +1,62 @@
+"""The paper's Sec. VIII-A1 (Fig. 7, 8): the accuracy of iSAM2 against batch smoothing over Monte Carlo
+runs of the paper's simulation, and the real-time pose errors with their 3-sigma bounds.
+
+One run (a seed of `vio simulate`'s paper scenario, --init groundtruth) is one sweep item
+(vio_cli.studies.sweep): errors_run returns its result file with, per keyframe, the position error
+norm [m] and rotation error angle [deg] of the final estimate of each solver, and for iSAM2 the
+real-time pose errors (eq. 57, body-frame tangent [rotation, translation]) with the 1-sigma of the
+marginal at that moment.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+SOLVERS = ("isam2", "batch")
+
+
+def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[str, ...]) -> bytes:
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.backend.optimize import optimize
+    from vio_cli.config import load_config
+    from vio_cli.data import interpolate_groundtruth
+    from vio_cli.evaluation.nees import pose_errors
+    from vio_cli.geometry import so3
+    from vio_cli.simulation.config import SimulationConfig
+    from vio_cli.simulation.dataset import simulate_dataset
+    from vio_cli.studies.simulated_backend import problem_from_simulation
+
+    sim = load_config(SimulationConfig, None, [f"trajectory.max_duration_s={duration_s}"] if duration_s else [])
+    ds = simulate_dataset(sim, seed)
+    problem = problem_from_simulation(ds)
+    arrays = {}
+    for solver in SOLVERS:
+        res = optimize(problem, load_config(OptimizeConfig, None, [*optimize_overrides, f"solver={solver}"]))
+        gt = interpolate_groundtruth(ds.groundtruth, res.t_ns)
+        arrays[f"{solver}_t_ns"] = res.t_ns
+        arrays[f"{solver}_position_m"] = np.linalg.norm(res.p - gt.p, axis=1)
+        arrays[f"{solver}_rotation_deg"] = np.degrees(np.linalg.norm(so3.log(np.swapaxes(gt.R, 1, 2) @ res.R), axis=1))
+        if solver == "isam2":
+            arrays["newest_error"] = pose_errors(res.R_newest, res.p_newest, gt.R, gt.p)
+            arrays["newest_sigma"] = np.sqrt(np.maximum(np.diagonal(res.pose_cov_newest, axis1=1, axis2=2), 0.0))
+            arrays["update_ms"] = res.timing_update_ms
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def load_errors(paths) -> dict[str, np.ndarray]:
+    """The runs' arrays stacked (runs, keyframes, ...), cut to the shortest run."""
+    runs = []
+    for path in paths:
+        with np.load(path) as f:
+            runs.append({k: f[k] for k in f.files if k != "update_ms"})
+    n = min(len(r["isam2_t_ns"]) for r in runs)
+    return {k: np.stack([r[k][:n] for r in runs]) for k in runs[0]}
+
+
+def rmse_over_runs(errors: np.ndarray) -> np.ndarray:
+    """Per keyframe, the RMSE over the runs (axis 0) of an error (runs, keyframes)."""
+    return np.sqrt(np.mean(errors**2, axis=0))
