@@ -94,13 +94,16 @@ def test_paper_figures_quick(figure, tmp_path):
         assert kl_manifold.max() < 3 * floor[0]  # within sampling of the truth at every pitch
 
 
-@pytest.mark.parametrize("figure", ["fig7", "fig8"])
+@pytest.mark.parametrize("figure", ["fig6", "fig7", "fig8"])
 def test_monte_carlo_figures_quick(figure, tmp_path):
     res = CliRunner().invoke(cli, ["paper", figure, "-o", str(tmp_path), "--quick", "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert {"summary.md", f"{figure}.png", f"{figure}.csv", "items"} <= {p.name for p in tmp_path.iterdir()}
     table = np.loadtxt(tmp_path / f"{figure}.csv", delimiter=",", skiprows=1)
-    if figure == "fig7":  # iSAM2 within 10 % of batch, at every keyframe on average
+    if figure == "fig6":  # a batch solve of the trajectory so far costs more and more; iSAM2 stays small
+        batch = table[~np.isnan(table[:, 2]), 2]
+        assert batch[-1] > 3 * batch[0] and np.median(table[:, 1]) < batch[-1] / 10
+    elif figure == "fig7":  # iSAM2 within 10 % of batch, at every keyframe on average
         assert table[:, 4].mean() <= 1.1 * table[:, 2].mean() and table[:, 3].mean() <= 1.1 * table[:, 1].mean()
     else:  # the errors inside their 3-sigma bounds
         err, sigma = table[10:, 1::2], table[10:, 2::2]

@@ -39,10 +39,14 @@ class Preintegrated:
 
     def interval(self, k: int) -> "Preintegrated":
         """The k-th interval as a Preintegrated of length 1 (gravity and noise shared)."""
+        return self.intervals(slice(k, k + 1))
+
+    def intervals(self, which: slice) -> "Preintegrated":
+        """The intervals `which` (a slice) as a Preintegrated (gravity and noise shared)."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         for name, value in kw.items():
             if name not in self.SHARED:
-                kw[name] = value[k:k + 1]
+                kw[name] = value[which]
         return Preintegrated(**kw)
 
     @property

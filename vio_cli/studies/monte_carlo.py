@@ -60,3 +60,35 @@ def load_errors(paths) -> dict[str, np.ndarray]:
 def rmse_over_runs(errors: np.ndarray) -> np.ndarray:
     """Per keyframe, the RMSE over the runs (axis 0) of an error (runs, keyframes)."""
     return np.sqrt(np.mean(errors**2, axis=0))
+
+
+def timing_run(seed: int, duration_s: float | None, batch_every: int) -> bytes:
+    """Fig. 6: iSAM2's update time at every keyframe, and the time of a batch solve of the problem up to
+    every batch_every-th keyframe (what a batch estimator would spend to be up to date there)."""
+    import dataclasses
+    import time
+
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.backend.optimize import optimize
+    from vio_cli.config import load_config
+    from vio_cli.simulation.config import SimulationConfig
+    from vio_cli.simulation.dataset import simulate_dataset
+    from vio_cli.studies.simulated_backend import problem_from_simulation
+
+    sim = load_config(SimulationConfig, None, [f"trajectory.max_duration_s={duration_s}"] if duration_s else [])
+    problem = problem_from_simulation(simulate_dataset(sim, seed))
+    res = optimize(problem, OptimizeConfig())
+    kf = problem.pre.keyframe_times_ns
+    batch_cfg = load_config(OptimizeConfig, None, ["solver=batch", "output.smoothed_covariance=false"])
+    upto, batch_s = [], []
+    for n in range(batch_every, len(kf) + 1, batch_every):
+        prefix = dataclasses.replace(problem, pre=problem.pre.intervals(slice(0, n - 1)),
+                                     tracks=problem.tracks.select(problem.tracks.t_ns <= kf[n - 1]))
+        t0 = time.perf_counter()
+        optimize(prefix, batch_cfg)
+        batch_s.append(time.perf_counter() - t0)
+        upto.append(n)
+    buf = io.BytesIO()
+    np.savez(buf, isam2_keyframe=res.timing_keyframe, isam2_update_ms=res.timing_update_ms,
+             batch_keyframes=np.array(upto), batch_s=np.array(batch_s))
+    return buf.getvalue()

@@ -295,7 +295,46 @@ def fig8(req: FigureRequest) -> PaperFigure:
     return PaperFigure("fig8", _png(fig), "\n".join(lines) + "\n", summary)
 
 
+def fig6(req: FigureRequest) -> PaperFigure:
+    from vio_cli.studies.monte_carlo import timing_run
+
+    duration = 20.0 if req.quick else None
+    every = 10 if req.quick else 25
+    items = [SweepItem("seed_0000", (0, duration, every))]
+    sweep = run_sweep(timing_run, items, req.out_dir, ".npz", req.sweep)
+    if sweep.failed:
+        raise InputError(sweep.items_dir, f"the run failed ({sweep.failed['seed_0000']})")
+    with np.load(sweep.finished["seed_0000"]) as f:
+        kf, ms, batch_kf, batch_s = f["isam2_keyframe"], f["isam2_update_ms"], f["batch_keyframes"], f["batch_s"]
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.4))
+    a.semilogy(kf, ms, ".", ms=3, label="iSAM2 update")
+    a.semilogy(batch_kf - 1, batch_s * 1e3, "o-", label="batch solve of the trajectory so far")
+    a.set_xlabel("keyframe")
+    a.set_ylabel("CPU time [ms]")
+    a.legend(fontsize=7)
+    b.hist(ms, bins=40)
+    b.set_xlabel("iSAM2 update time [ms]")
+    b.set_ylabel("updates")
+    fig.suptitle("Fig. 6: CPU time of inference, batch against iSAM2")
+    fig.tight_layout()
+    lines = ["keyframe,isam2_update_ms,batch_ms"]
+    batch_at = dict(zip((batch_kf - 1).tolist(), (batch_s * 1e3).tolist()))
+    lines += [f"{k},{m:.3f}," + (f"{batch_at[k]:.3f}" if k in batch_at else "") for k, m in zip(kf.tolist(), ms)]
+    summary = (f"# Fig. 6: CPU time per update (wall-clock: differs from run to run)\n\n"
+               f"Paper: \"the computational cost of the batch optimization quickly increases as the trajectory "
+               f"length grows ... the iSAM2 algorithm results in approximately constant update time per frame "
+               f"..., which in our experiment is approximately 10 ms per update\".\n\n"
+               f"Ours (seed 0{', 20 s' if duration else ''}, defaults, one core of this machine): iSAM2 median "
+               f"{np.median(ms):.2f} ms per update (90 % {np.percentile(ms, 90):.2f} ms; first half "
+               f"{np.median(ms[:len(ms) // 2]):.2f}, second half {np.median(ms[len(ms) // 2:]):.2f}); a batch solve "
+               f"of the trajectory so far takes {batch_s[0] * 1e3:.0f} ms at keyframe {batch_kf[0] - 1} and "
+               f"{batch_s[-1] * 1e3:.0f} ms at keyframe {batch_kf[-1] - 1}.\n")
+    return PaperFigure("fig6", _png(fig), "\n".join(lines) + "\n", summary)
+
+
 FIGURES: dict[str, tuple[Callable[[FigureRequest], PaperFigure], str]] = {
+    "fig6": (fig6, "CPU time per update, batch against iSAM2, and the histogram of iSAM2's (Sec. VIII-A1)"),
     "fig7": (fig7, "RMSE over Monte Carlo runs, batch against iSAM2 (Sec. VIII-A1)"),
     "fig8": (fig8, "real-time pose errors with their 3-sigma bounds (Sec. VIII-A1)"),
     "fig9": (fig9, "average NEES of the real-time pose over Monte Carlo runs, with the chi-square band "
