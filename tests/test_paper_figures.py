@@ -99,7 +99,7 @@ def test_monte_carlo_figures_quick(figure, tmp_path):
     res = CliRunner().invoke(cli, ["paper", figure, "-o", str(tmp_path), "--quick", "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert {"summary.md", f"{figure}.png", f"{figure}.csv", "items"} <= {p.name for p in tmp_path.iterdir()}
-    table = np.loadtxt(tmp_path / f"{figure}.csv", delimiter=",", skiprows=1)
+    table = np.genfromtxt(tmp_path / f"{figure}.csv", delimiter=",", skip_header=1)  # fig6: blanks are NaN
     if figure == "fig6":  # a batch solve of the trajectory so far costs more and more; iSAM2 stays small
         batch = table[~np.isnan(table[:, 2]), 2]
         assert batch[-1] > 3 * batch[0] and np.median(table[:, 1]) < batch[-1] / 10
