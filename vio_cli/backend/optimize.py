@@ -47,8 +47,11 @@ def _garbage_collector_paused():
             gc.enable()
 
 
-def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn | None = None) -> OptimizeResult:
-    """Run the back end on `problem`; `progress(i, n)` is called after each keyframe."""
+def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn | None = None,
+             on_update: Callable[[int, object], None] | None = None) -> OptimizeResult:
+    """Run the back end on `problem`; `progress(i, n)` is called after each keyframe, and
+    `on_update(i, solver)` after each solver step at keyframe i (studies read the whole current estimate
+    there with solver.estimate(k), e.g. the paper's Fig. 10 history of the smoothed biases)."""
     graph = GraphBuilder(problem, cfg)
     solver = solver_class(cfg.solver)(cfg, graph)
     kf_t = graph.keyframe_times
@@ -77,6 +80,8 @@ def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn 
                 except GTSAM_ERRORS as exc:
                     raise BackendError(f"{where}: marginal covariance: {describe_gtsam_error(exc, kf_t)}") from None
                 realtime_ms.append((time.perf_counter() - t0) * 1e3)
+                if on_update is not None:
+                    on_update(i, solver)
             latest = solver.latest()
             check_state(i, int(kf_t[i]), latest, cfg)
             if progress is not None:

@@ -92,3 +92,38 @@ def timing_run(seed: int, duration_s: float | None, batch_every: int) -> bytes:
     np.savez(buf, isam2_keyframe=res.timing_keyframe, isam2_update_ms=res.timing_update_ms,
              batch_keyframes=np.array(upto), batch_s=np.array(batch_s))
     return buf.getvalue()
+
+
+def bias_history_run(seed: int, duration_s: float | None, every: int) -> bytes:
+    """Fig. 10: the true biases at the keyframes, and after every every-th iSAM2 update the whole
+    current estimate of the biases up to that keyframe (smoothing revises the past: one curve each)."""
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.backend.factors import bias_vectors
+    from vio_cli.backend.optimize import optimize
+    from vio_cli.config import load_config
+    from vio_cli.data import interpolate_groundtruth
+    from vio_cli.simulation.config import SimulationConfig
+    from vio_cli.simulation.dataset import simulate_dataset
+    from vio_cli.studies.simulated_backend import problem_from_simulation
+
+    sim = load_config(SimulationConfig, None, [f"trajectory.max_duration_s={duration_s}"] if duration_s else [])
+    ds = simulate_dataset(sim, seed)
+    problem = problem_from_simulation(ds)
+    n = len(problem.pre.keyframe_times_ns)
+    updates, history = [], []
+
+    def record(i: int, solver) -> None:
+        if i % every == 0 or i == n - 1:
+            b = [bias_vectors(solver.estimate(k).bias) for k in range(i + 1)]
+            row = np.full((n, 6), np.nan)
+            row[: i + 1] = [np.concatenate([g, a]) for g, a in b]
+            updates.append(i)
+            history.append(row)
+
+    res = optimize(problem, OptimizeConfig(), on_update=record)
+    gt = interpolate_groundtruth(ds.groundtruth, res.t_ns)
+    buf = io.BytesIO()
+    np.savez(buf, t_ns=res.t_ns, true_bias=np.hstack([gt.bg, gt.ba]),
+             final_bias=np.hstack([res.bias_gyro, res.bias_acc]), updates=np.array(updates),
+             history=np.array(history))
+    return buf.getvalue()

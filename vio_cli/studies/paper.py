@@ -56,6 +56,48 @@ def _pyplot():
     return plt
 
 
+def fig10(req: FigureRequest) -> PaperFigure:
+    from vio_cli.studies.monte_carlo import bias_history_run
+
+    duration = 20.0 if req.quick else None
+    every = 5 if req.quick else 10
+    sweep = run_sweep(bias_history_run, [SweepItem("seed_0000", (0, duration, every))], req.out_dir, ".npz", req.sweep)
+    if sweep.failed:
+        raise InputError(sweep.items_dir, f"the run failed ({sweep.failed['seed_0000']})")
+    with np.load(sweep.finished["seed_0000"]) as f:
+        t = (f["t_ns"] - f["t_ns"][0]) * 1e-9
+        true, final, updates, history = f["true_bias"], f["final_bias"], f["updates"], f["history"]
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(12, 5), sharex=True)
+    names = ("gyro x", "gyro y", "gyro z", "accel x", "accel y", "accel z")
+    for k, ax in enumerate(axes.ravel()):
+        for row in history:
+            ax.plot(t, row[:, k], color="tab:blue", lw=0.6, alpha=0.5)
+        ax.plot(t, true[:, k], color="tab:red", lw=1.5, label="ground truth")
+        ax.set_title(f"{names[k]} [{'rad/s' if k < 3 else 'm/s^2'}]", fontsize=9)
+    axes[0, 0].plot([], [], color="tab:blue", label="estimate after each update")
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("Fig. 10: true against estimated biases, the history of the smoothing updates")
+    fig.tight_layout()
+    lines = ["t_s," + ",".join(f"true_{n},final_{n}" for n in ("bgx", "bgy", "bgz", "bax", "bay", "baz"))]
+    lines += [f"{t[i]:.3f}," + ",".join(f"{true[i, k]:.6e},{final[i, k]:.6e}" for k in range(6))
+              for i in range(len(t))]
+    err = np.abs(final - true)
+    span = np.abs(true).max(axis=0)
+    summary = (f"# Fig. 10: bias estimates against the ground truth\n\n"
+               f"Paper: \"the biases estimated by our approach (in blue) correctly track the ground truth biases "
+               f"(in red). Note that, since we use a smoothing approach, at each step, we potentially change the "
+               f"entire history of the bias estimates, hence, we visualize the bias estimates using multiple "
+               f"curves.\"\n\n"
+               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 defaults, {len(updates)} of the updates drawn): the "
+               f"final smoothed bias is off by a median {np.median(err[:, :3]):.2e} rad/s (gyro, true values up "
+               f"to {span[:3].max():.2e}) and {np.median(err[:, 3:]):.2e} m/s^2 (accelerometer, up to "
+               f"{span[3:].max():.2e}).\n")
+    return PaperFigure("fig10", _png(fig), "\n".join(lines) + "\n", summary)
+
+
 def fig11(req: FigureRequest) -> PaperFigure:
     quick, runs = req.quick, req.runs
     from vio_cli.studies.bias_correction import bias_correction_errors
@@ -339,6 +381,7 @@ FIGURES: dict[str, tuple[Callable[[FigureRequest], PaperFigure], str]] = {
     "fig8": (fig8, "real-time pose errors with their 3-sigma bounds (Sec. VIII-A1)"),
     "fig9": (fig9, "average NEES of the real-time pose over Monte Carlo runs, with the chi-square band "
                    "(Sec. VIII-A2)"),
+    "fig10": (fig10, "true against estimated biases, with the history of every smoothing update (Sec. VIII-A3)"),
     "fig11": (fig11, "first-order bias correction error against the bias perturbation (Sec. VIII-A4)"),
     "fig12": (fig12, "Euler-angle integration error against rate and dt; log-likelihood under rigid "
                      "transformations (Sec. VIII-A5)"),

@@ -7,7 +7,7 @@ import click
 from vio_cli.cli.common import console
 
 # the figures vio_cli.studies.paper.FIGURES computes (listed here so that --help imports nothing heavy)
-FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig11", "fig12", "fig13")
+FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig13")
 
 
 @click.command("paper")
@@ -24,7 +24,8 @@ FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig11", "fig12", "fig13")
 def command(figure, out_dir, runs, quick, workers, scheduler):
     """Reproduce one of the paper's figures: fig6 (CPU time per update, batch against iSAM2), fig7 (RMSE
     over Monte Carlo runs, batch against iSAM2), fig8 (real-time pose errors with 3-sigma bounds), fig9
-    (average NEES over Monte Carlo runs, with the chi-square band), fig11 (first-order bias correction),
+    (average NEES over Monte Carlo runs, with the chi-square band), fig10 (true against estimated
+    biases, every update's history), fig11 (first-order bias correction),
     fig12 (Euler-angle integration error; log-likelihood under rigid transformations), fig13 (KL
     divergence of the rotation covariance near gimbal lock). summary.md puts our figures beside the
     paper's statements. Monte Carlo runs are kept in OUT/items (a re-run skips the finished ones) and are
