@@ -94,7 +94,7 @@ def test_paper_figures_quick(figure, tmp_path):
         assert kl_manifold.max() < 3 * floor[0]  # within sampling of the truth at every pitch
 
 
-@pytest.mark.parametrize("figure", ["fig6", "fig7", "fig8"])
+@pytest.mark.parametrize("figure", ["fig6", "fig7", "fig8", "fig10"])
 def test_monte_carlo_figures_quick(figure, tmp_path):
     res = CliRunner().invoke(cli, ["paper", figure, "-o", str(tmp_path), "--quick", "--workers", "1"])
     assert res.exit_code == 0, res.output
@@ -105,6 +105,10 @@ def test_monte_carlo_figures_quick(figure, tmp_path):
         assert batch[-1] > 3 * batch[0] and np.median(table[:, 1]) < batch[-1] / 10
     elif figure == "fig7":  # iSAM2 within 10 % of batch, at every keyframe on average
         assert table[:, 4].mean() <= 1.1 * table[:, 2].mean() and table[:, 3].mean() <= 1.1 * table[:, 1].mean()
-    else:  # the errors inside their 3-sigma bounds
+    elif figure == "fig8":  # the errors inside their 3-sigma bounds
         err, sigma = table[10:, 1::2], table[10:, 2::2]
         assert np.mean(np.abs(err) <= 3 * sigma) > 0.95
+    else:  # the final bias estimates track the true ones: closer than the biases' own size
+        true, final = table[:, 1::2], table[:, 2::2]
+        assert np.median(np.abs(final[:, :3] - true[:, :3])) < 0.5 * np.abs(true[:, :3]).max()
+        assert np.median(np.abs(final[:, 3:] - true[:, 3:])) < 0.5 * np.abs(true[:, 3:]).max()
