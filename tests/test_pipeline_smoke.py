@@ -19,8 +19,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO / "sample_data"
-ATE_BOUND_M = 0.045  # measured 0.0201 m with the front end of issue 13 (0.0394 m before it; 0.0371 m before issue 12)
-ROT_BOUND_DEG = 0.35  # measured 0.182 deg with the front end of issue 13 (0.288 deg before it; 0.230 before issue 12)
+ATE_BOUND_M = 0.03  # measured 0.0201 m with the front end of issue 13 (0.0394 m before it; 0.0371 m before issue 12)
+ROT_BOUND_DEG = 0.25  # measured 0.182 deg with the front end of issue 13 (0.288 deg before it; 0.230 before issue 12)
 
 
 def vio(*args, **kw) -> subprocess.CompletedProcess:
