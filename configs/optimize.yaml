@@ -7,6 +7,7 @@ solver: isam2            # isam2 (one update per keyframe, full smoothing) | bat
                          # | fixed-lag (iSAM2 over the last fixed_lag.lag_s seconds, older keyframes marginalised)
 imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
 init: groundtruth        # groundtruth (dataset's GT at the first keyframe) | static (still period at the start)
+                         # | visual-inertial (moving start: SfM + IMU alignment, section vi_init)
 integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
 
 prior:                   # first state; yaw and position are unobservable, only this prior fixes them
@@ -80,6 +81,23 @@ static_init:             # --init static: window means must stay this close to t
   max_gyro_mean_change: 0.02 # rad/s
   max_gyro_bias: 0.2     # rad/s
   min_duration_s: 1.0
+
+vi_init:                 # --init visual-inertial (VINS-Mono's recipe); a window not excited slides on one keyframe
+  window_keyframes: 8    # keyframes in the window (2.8 s at 2.5 Hz)
+  min_features: 20       # shared by the first and the reference keyframe
+  min_parallax_px: 20.0  # px, median rotation-compensated parallax of the reference pair (pure rotation, hover)
+  ransac_threshold_px: 1.5   # essential matrix / PnP RANSAC and the bundle adjustment's Huber threshold
+  min_pnp_points: 8      # triangulated features a keyframe must see for its PnP
+  min_triangulation_angle_deg: 2.0   # features seen under less parallax stay out of the bundle adjustment
+  max_reprojection_px: 3.0   # RMS after the bundle adjustment
+  max_gyro_bias: 0.2     # rad/s; larger: the visual rotations do not match the gyro's
+  max_condition: 1.0e+06 # of the whitened, column-normalised linear alignment
+  max_gravity_error: 0.1 # relative: |g| of the free alignment within 10 % of 9.81
+  max_scale_sigma: 0.1   # relative sigma of the scale (preintegration covariance) above which it waits
+  max_acc_bias_sigma: 0.05  # m/s^2; the acc bias is estimated when its sigma is at most this, else kept 0
+  gravity_iterations: 4  # tangent-plane refinements of gravity on the sphere
+  gravity_sigma_floor_rad: 0.01  # added in quadrature to the alignment's roll/pitch sigma in the prior
+  velocity_sigma_floor: 0.05     # m/s, same for the velocity
 
 limits:                  # beyond these the estimate is a numerical failure (exit 3)
   max_gyro_bias: 0.5     # rad/s

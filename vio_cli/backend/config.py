@@ -9,7 +9,7 @@ from vio_cli.backend.solvers import solver_names
 from vio_cli.imu.config import StaticInitConfig  # the still-period detection, shared with the front end
 
 ImuFactorKind = Literal["ours", "gtsam"]
-InitSource = Literal["groundtruth", "static"]
+InitSource = Literal["groundtruth", "static", "visual-inertial"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,52 @@ class PriorConfig:
             for x in (v if isinstance(v, tuple) else (v,)):
                 if not x > 0:
                     raise ValueError(k, f"must be positive, got {v}")
+
+
+@dataclass(frozen=True)
+class VisualInertialInitConfig:
+    """--init visual-inertial (backend.vi_init, VINS-Mono's recipe): a window of keyframes is accepted
+    when its motion determines gravity, velocity and scale; otherwise the window slides on by one
+    keyframe. The accepted state's prior (eq. 25) takes the alignment's covariance, floored below."""
+
+    # keyframes in the window (7 intervals: 2.8 s at the simulator's 2.5 Hz)
+    window_keyframes: int = 8
+    # features the first keyframe and the reference keyframe must share
+    min_features: int = 20
+    # px; median parallax of the reference pair once the gyro's rotation is taken out (VINS-Mono: 30 px
+    # at 460 px focal length): below, the essential matrix has no baseline to go on (pure rotation, hover)
+    min_parallax_px: float = 20.0
+    ransac_threshold_px: float = 1.5  # essential-matrix and PnP RANSAC, and the bundle adjustment's Huber
+    min_pnp_points: int = 8  # triangulated features a keyframe must see for its PnP
+    # deg; features seen under less parallax stay out of the bundle adjustment (ill-determined depth)
+    min_triangulation_angle_deg: float = 2.0
+    max_reprojection_px: float = 3.0  # RMS after the bundle adjustment
+    max_gyro_bias: float = 0.2  # rad/s; a larger bias means the visual rotations are wrong
+    # condition number of the whitened, column-normalised linear alignment (VINS-Mono eq. 18)
+    max_condition: float = 1.0e6
+    max_gravity_error: float = 0.1  # relative; |g| of the free alignment must be within this of 9.81
+    # relative sigma of the scale (from the preintegration covariance) above which it waits
+    max_scale_sigma: float = 0.1
+    # m/s^2; the accelerometer bias is estimated with the refined gravity when its sigma (preintegration
+    # covariance) is at most this, else kept at 0 (a tilt of gravity then absorbs it)
+    max_acc_bias_sigma: float = 0.05
+    gravity_iterations: int = 4  # tangent-plane refinements of gravity on the sphere (VINS-Mono eq. 19)
+    # the prior's sigmas are the alignment's (IMU noise only; the structure from motion's error is not
+    # in it), plus these in quadrature
+    gravity_sigma_floor_rad: float = 0.01  # roll and pitch
+    velocity_sigma_floor: float = 0.05  # m/s
+
+    def validate(self) -> None:
+        if self.window_keyframes < 3:
+            raise ValueError("window_keyframes", f"must be at least 3, got {self.window_keyframes}")
+        for k in ("min_features", "min_pnp_points", "gravity_iterations"):
+            if getattr(self, k) < 1:
+                raise ValueError(k, f"must be >= 1, got {getattr(self, k)}")
+        for k in ("min_parallax_px", "ransac_threshold_px", "min_triangulation_angle_deg", "max_reprojection_px",
+                  "max_gyro_bias", "max_condition", "max_gravity_error", "max_scale_sigma", "max_acc_bias_sigma",
+                  "gravity_sigma_floor_rad", "velocity_sigma_floor"):
+            if not getattr(self, k) > 0:
+                raise ValueError(k, f"must be positive, got {getattr(self, k)}")
 
 
 @dataclass(frozen=True)
@@ -291,6 +337,7 @@ class OptimizeConfig:
     batch: BatchConfig = field(default_factory=BatchConfig)
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
     static_init: StaticInitConfig = field(default_factory=StaticInitConfig)
+    vi_init: VisualInertialInitConfig = field(default_factory=VisualInertialInitConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
 

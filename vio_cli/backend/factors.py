@@ -108,14 +108,19 @@ def bias_random_walk_factor(i: int, j: int, dt: float, noise: ImuNoise) -> gtsam
 
 
 def prior_factors(pose: gtsam.Pose3, velocity: np.ndarray, bias: gtsam.imuBias.ConstantBias,
-                  prior: PriorConfig, i: int = 0) -> list:
+                  prior: PriorConfig, i: int = 0, pose_covariance: np.ndarray | None = None,
+                  velocity_covariance: np.ndarray | None = None) -> list:
     """Priors on the first state. Yaw and position are unobservable (gauge freedom), so only
-    this prior fixes them; its pose sigmas are [rotation (body axes), position]."""
+    this prior fixes them; its pose sigmas are [rotation (body axes), position]. An initialiser's
+    covariances (pose on the Pose3 tangent, velocity in the world) replace the config's sigmas."""
     pose_sigmas = np.concatenate([np.asarray(prior.rotation_sigma, float), np.full(3, prior.position_sigma)])
     bias_sigmas = np.concatenate([np.full(3, prior.bias_acc_sigma), np.full(3, prior.bias_gyro_sigma)])
-    return [gtsam.PriorFactorPose3(X(i), pose, gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas)),
-            gtsam.PriorFactorVector(V(i), np.asarray(velocity, float),
-                                    gtsam.noiseModel.Isotropic.Sigma(3, prior.velocity_sigma)),
+    pose_noise = (gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas) if pose_covariance is None
+                  else gtsam.noiseModel.Gaussian.Covariance(np.asarray(pose_covariance, float)))
+    velocity_noise = (gtsam.noiseModel.Isotropic.Sigma(3, prior.velocity_sigma) if velocity_covariance is None
+                      else gtsam.noiseModel.Gaussian.Covariance(np.asarray(velocity_covariance, float)))
+    return [gtsam.PriorFactorPose3(X(i), pose, pose_noise),
+            gtsam.PriorFactorVector(V(i), np.asarray(velocity, float), velocity_noise),
             gtsam.PriorFactorConstantBias(B(i), bias, gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas))]
 
 

@@ -140,7 +140,7 @@ class GraphBuilder:
             s = self.problem.initial
             pose, vel = gtsam.Pose3(gtsam.Rot3(s.R), s.p), np.asarray(s.v, float)
             bias = make_bias(s.bias_gyro, s.bias_acc)
-            factors += prior_factors(pose, vel, bias, self.cfg.prior, 0)
+            factors += prior_factors(pose, vel, bias, self.cfg.prior, 0, s.pose_covariance, s.velocity_covariance)
         else:
             f, pose, vel = self._imu_factor_and_prediction(i, latest)
             bias = latest.bias

@@ -3,7 +3,7 @@ tracks at those keyframes, the camera, the IMU noise and the first state."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -53,3 +53,14 @@ def observations_per_keyframe(tracks: Tracks, kf_t: np.ndarray, path: str | None
     bounds = np.searchsorted(idx, np.arange(len(kf_t) + 1))  # rows are sorted by time
     return [(tracks.feature_id[bounds[i]:bounds[i + 1]], tracks.uv[bounds[i]:bounds[i + 1]])
             for i in range(len(kf_t))]
+
+
+def starting_at(pre: Preintegrated, tracks: Tracks, start: int) -> tuple[Preintegrated, Tracks]:
+    """The intervals and observations from keyframe `start` on (an initialiser that accepted a later
+    window: the back end starts there, the earlier keyframes are left out of the problem)."""
+    if start == 0:
+        return pre, tracks
+    kw = {f.name: getattr(pre, f.name) if f.name in Preintegrated.SHARED else getattr(pre, f.name)[start:]
+          for f in fields(pre)}
+    t0 = pre.t_i_ns[start]
+    return Preintegrated(**kw), tracks.select(np.flatnonzero(tracks.t_ns >= t0))

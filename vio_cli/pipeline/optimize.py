@@ -16,9 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.initialisation import groundtruth_state, static_state
+from vio_cli.backend.initialisation import (
+    groundtruth_state,
+    initialisation_errors,
+    static_state,
+    visual_inertial_state,
+)
 from vio_cli.backend.optimize import optimize
-from vio_cli.backend.problem import BackendProblem, keyframe_times
+from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe, starting_at
 from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.atomic import check_output_dir
@@ -32,8 +37,10 @@ from vio_cli.pipeline.hooks import SILENT, Hooks
 
 
 def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | Path,
-                 cfg: OptimizeConfig) -> tuple[BackendProblem, dict[str, Path]]:
-    """The BackendProblem and the input files it was read from (for checksums)."""
+                 cfg: OptimizeConfig, hooks: Hooks = SILENT) -> tuple[BackendProblem, dict[str, Path]]:
+    """The BackendProblem and the input files it was read from (for checksums). With --init
+    visual-inertial the problem starts at the first keyframe of the window the initialiser accepted
+    (the keyframes before it are left out)."""
     ds = open_dataset(dataset)
     pre = load_preintegrated(preintegrated)
     kf_t = keyframe_times(pre, str(preintegrated))
@@ -53,8 +60,12 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
                                       "use --init static for a recording that starts still")
         initial = groundtruth_state(ds.groundtruth(), int(kf_t[0]), gt_file)
         inputs["groundtruth"] = gt_file
-    else:
+    elif cfg.init == "static":
         initial = static_state(imu, int(kf_t[0]), cfg.static_init, ds.file("imu"))
+    else:
+        observations = observations_per_keyframe(trk, kf_t, str(tracks))
+        initial = visual_inertial_state(pre, observations, kf_t, camera, cfg.vi_init, cfg.prior, tracks, hooks.warn)
+        pre, trk = starting_at(pre, trk, initial.start_keyframe)
     problem = BackendProblem(pre=pre, tracks=trk, camera=camera, noise=ImuNoise.from_array(pre.noise),
                              initial=initial, imu=imu, pre_path=str(preintegrated), tracks_path=str(tracks))
     return problem, inputs
@@ -64,16 +75,27 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
              res: OptimizeResult) -> dict:
     """The contents of run.yaml: the config, versions, checksums of the inputs, the first state, counts."""
     init = problem.initial
+    initial_state = {"source": init.source, "t_ns": init.t_ns, "start_keyframe": init.start_keyframe,
+                     "still_from_ns": init.still_from_ns, "still_to_ns": init.still_to_ns,
+                     "R_WB": [[float(x) for x in row] for row in init.R],
+                     "gravity_body": [float(x) for x in init.R.T @ np.asarray(problem.pre.gravity, float)],
+                     "velocity": [float(x) for x in init.v],
+                     "bias_gyro": [float(x) for x in init.bias_gyro],
+                     "bias_acc": [float(x) for x in init.bias_acc]}
+    if init.details:
+        initial_state.update(init.details)
+    ds = open_dataset(dataset)
+    if init.source != "groundtruth" and ds.has_groundtruth():
+        errors = initialisation_errors(init, ds.groundtruth(), problem.camera.T_BS)
+        if errors is not None:
+            initial_state["errors_vs_groundtruth"] = errors
     return {
         "command": "vio optimize",
         "dataset": str(dataset),
         "config": asdict(cfg),
         "versions": versions(),
         "inputs_sha256": {k: sha256_file(p) for k, p in inputs.items()},
-        "initial_state": {"source": init.source, "t_ns": init.t_ns, "still_from_ns": init.still_from_ns,
-                          "still_to_ns": init.still_to_ns,
-                          "bias_gyro": [float(x) for x in init.bias_gyro],
-                          "bias_acc": [float(x) for x in init.bias_acc]},
+        "initial_state": initial_state,
         "keyframes": int(len(res.t_ns)),
         "observations": int(len(problem.tracks)),
         "smart_factors": int(res.stats.get("smart_factors", 0)),
@@ -93,7 +115,10 @@ class OptimizeRun:
     imu_factor: str
 
     def describe(self) -> str:
-        return (f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
+        init = self.run_info["initial_state"]
+        start = f" from keyframe {init['start_keyframe']}" if init.get("start_keyframe") else ""
+        return (f"init {init['source']}{start}; "
+                f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
                 f"median update {self.run_info['median_update_ms']:.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}")
 
@@ -103,7 +128,7 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     """Estimate every keyframe state of DATASET and write the output folder (all files or none).
     BackendError (an InputError) on a numerical failure."""
     check_output_dir(out_dir)  # fail before the optimisation, not after it
-    problem, inputs = load_problem(dataset, preintegrated, tracks, cfg)
+    problem, inputs = load_problem(dataset, preintegrated, tracks, cfg, hooks)
     started = None
 
     def progress(i: int, n: int) -> None:

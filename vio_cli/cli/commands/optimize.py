@@ -28,7 +28,8 @@ from vio_cli.config import load_config
 @click.option("--imu-factor", "imu_factor", type=click.Choice(choices(OptimizeConfig, "imu_factor")), default=None,
               help="Our eq. 45 factor from the .npz, or GTSAM's ImuFactor from the raw samples. [config: imu_factor]")
 @click.option("--init", "init", type=click.Choice(choices(OptimizeConfig, "init")), default=None,
-              help="First state from the ground truth, or from a still period at the start. [config: init]")
+              help="First state from the ground truth, from a still period at the start, or from the tracks and "
+                   "the IMU over the first keyframes (visual-inertial: a moving start). [config: init]")
 @config_option
 @set_option
 def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, init, config_path, overrides):
