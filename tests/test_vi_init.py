@@ -69,7 +69,8 @@ def test_linear_alignment_and_gyro_bias_exact_on_consistent_measurements():
     assert np.allclose(r.gravity, R_W_c0.T @ G, atol=1e-9)
 
 
-def _run(ds, kt, pre, cfg=VisualInertialInitConfig()):
+def _run(ds, kt, pre, cfg=None):
+    cfg = cfg or VisualInertialInitConfig()
     obs = observations_per_keyframe(ds.tracks, kt, None)
     return vi_init.initialise_visual_inertial(pre, obs, kt, cfg, ds.camera_sensor.K, np.asarray(ds.camera_sensor.T_BS),
                                               9.81, 1e-3)

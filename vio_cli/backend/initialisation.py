@@ -54,7 +54,8 @@ def static_state(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | 
         i0, i1 = still_period(imu, t_ns, cfg, path)
     except InputError as exc:
         raise InputError(path, f"--init static: the IMU is not still at the first keyframe (t = {t_ns} ns): "
-                               f"{exc.problem}; a moving start needs --init visual-inertial (or --init groundtruth)") from None
+                               f"{exc.problem}; a moving start needs --init visual-inertial "
+                               f"(or --init groundtruth)") from None
     t = imu.t_ns
     acc_mean = imu.acc[i0:i1].mean(axis=0)
     return InitialState(int(t_ns), gravity_aligned_rotation(acc_mean), np.zeros(3), np.zeros(3),
