@@ -51,7 +51,7 @@ class VisualInertialInitConfig:
     min_pnp_points: int = 8  # triangulated features a keyframe must see for its PnP
     # deg; features seen under less parallax stay out of the bundle adjustment (ill-determined depth)
     min_triangulation_angle_deg: float = 2.0
-    max_reprojection_px: float = 3.0  # RMS after the bundle adjustment
+    max_reprojection_px: float = 3.0  # RMS after the bundle adjustment (and after the refinement)
     max_gyro_bias: float = 0.2  # rad/s; a larger bias means the visual rotations are wrong
     # condition number of the whitened, column-normalised linear alignment (VINS-Mono eq. 18)
     max_condition: float = 1.0e6
@@ -66,6 +66,19 @@ class VisualInertialInitConfig:
     # in it), plus these in quadrature
     gravity_sigma_floor_rad: float = 0.01  # roll and pitch
     velocity_sigma_floor: float = 0.05  # m/s
+    # the linear estimate refined by a visual-inertial optimisation of the window (backend.vi_refine,
+    # the back end's own factors); false: the linear estimate is handed over as it is
+    refine: bool = True
+    # the refinement's gauge prior beyond the first pose (position and yaw: prior.*, roll/pitch: the
+    # alignment's gravity sigma): loose sigmas on the first velocity (m/s) and accelerometer bias (m/s^2)
+    refine_velocity_sigma: float = 1.0
+    refine_bias_acc_sigma: float = 0.2
+    # factors of the linear scale the refinement also starts from (the lowest final cost wins); (1.0,): once
+    refine_scale_grid: tuple[float, ...] = (1.0,)
+    # a refined scale more than this factor from the linear one is refused (a wrong basin)
+    max_refined_scale_change: float = 3.0
+    # fraction of the window's vision factors that must triangulate after the refinement (fewer: collapsed)
+    refine_min_valid_fraction: float = 0.9
 
     def validate(self) -> None:
         if self.window_keyframes < 3:
@@ -75,9 +88,16 @@ class VisualInertialInitConfig:
                 raise ValueError(k, f"must be >= 1, got {getattr(self, k)}")
         for k in ("min_parallax_px", "ransac_threshold_px", "min_triangulation_angle_deg", "max_reprojection_px",
                   "max_gyro_bias", "max_condition", "max_gravity_error", "max_scale_sigma", "max_acc_bias_sigma",
-                  "gravity_sigma_floor_rad", "velocity_sigma_floor"):
+                  "gravity_sigma_floor_rad", "velocity_sigma_floor", "refine_velocity_sigma",
+                  "refine_bias_acc_sigma"):
             if not getattr(self, k) > 0:
                 raise ValueError(k, f"must be positive, got {getattr(self, k)}")
+        if not self.refine_scale_grid or not all(f > 0 for f in self.refine_scale_grid):
+            raise ValueError("refine_scale_grid", f"must be positive factors, got {list(self.refine_scale_grid)}")
+        if not 0 < self.refine_min_valid_fraction <= 1:
+            raise ValueError("refine_min_valid_fraction", f"must be in (0, 1], got {self.refine_min_valid_fraction}")
+        if not self.max_refined_scale_change > 1:
+            raise ValueError("max_refined_scale_change", f"must be > 1, got {self.max_refined_scale_change}")
 
 
 @dataclass(frozen=True)

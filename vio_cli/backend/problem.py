@@ -55,12 +55,21 @@ def observations_per_keyframe(tracks: Tracks, kf_t: np.ndarray, path: str | None
             for i in range(len(kf_t))]
 
 
+def keyframe_range(pre: Preintegrated, tracks: Tracks, start: int, stop: int | None = None
+                   ) -> tuple[Preintegrated, Tracks]:
+    """The intervals and observations of keyframes start..stop-1 (stop None: to the end)."""
+    last = len(pre) if stop is None else stop - 1  # intervals start..last-1 join those keyframes
+    if start == 0 and last == len(pre):
+        return pre, tracks
+    kw = {f.name: getattr(pre, f.name) if f.name in Preintegrated.SHARED else getattr(pre, f.name)[start:last]
+          for f in fields(pre)}
+    keep = tracks.t_ns >= pre.t_i_ns[start]
+    if last < len(pre):
+        keep &= tracks.t_ns <= pre.t_i_ns[last]
+    return Preintegrated(**kw), tracks.select(np.flatnonzero(keep))
+
+
 def starting_at(pre: Preintegrated, tracks: Tracks, start: int) -> tuple[Preintegrated, Tracks]:
     """The intervals and observations from keyframe `start` on (an initialiser that accepted a later
     window: the back end starts there, the earlier keyframes are left out of the problem)."""
-    if start == 0:
-        return pre, tracks
-    kw = {f.name: getattr(pre, f.name) if f.name in Preintegrated.SHARED else getattr(pre, f.name)[start:]
-          for f in fields(pre)}
-    t0 = pre.t_i_ns[start]
-    return Preintegrated(**kw), tracks.select(np.flatnonzero(tracks.t_ns >= t0))
+    return keyframe_range(pre, tracks, start)

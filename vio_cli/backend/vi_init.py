@@ -93,6 +93,8 @@ class VisualInertialInit:
     waited_s: float  # from the first keyframe to the accepted window's start
     seconds: float  # computing time, all windows tried
     refusals: tuple[tuple[int, str], ...]  # (window start, reason) of the windows refused
+    linear_scale: float = float("nan")  # the linear alignment's (before the visual-inertial refinement)
+    refinement: dict | None = None  # what the refinement found (None: not run)
 
 
 # ---- 1. structure from motion -----------------------------------------------------------------
@@ -262,12 +264,14 @@ def up_to_scale_sfm(observations: list, K: np.ndarray, R_C_C: list, cfg: VisualI
         sparsity[2 * rows, m6 + 3 * pt + c] = 1
         sparsity[2 * rows + 1, m6 + 3 * pt + c] = 1
     sparsity[-1, 6 * (reference - 1):6 * reference] = 1
-    # finite differences grouped by the sparsity, then dense exact trust-region steps (the problem
-    # is small; the iterative lsmr steps of the sparse solver converge far more slowly here)
-    sol = least_squares(residuals, x0_params, jac=lambda x: _sparse_jacobian(residuals, x, sparsity),
-                        loss="huber", f_scale=cfg.ransac_threshold_px, method="trf", tr_solver="exact", max_nfev=50)
-    Rs, ts, _ = unpack(sol.x)
-    r = sol.fun[:-1].reshape(-1, 2)
+    # finite differences grouped by the sparsity, dense exact trust-region steps (the problem is small;
+    # cheaper variants measured on the 30 s circle -- 10 evaluations, lsmr steps, or no adjustment --
+    # leave the poses noisy enough for the linear scale to fail or to start the refinement in its
+    # small-scale minimum)
+    x = least_squares(residuals, x0_params, jac=lambda x: _sparse_jacobian(residuals, x, sparsity),
+                      loss="huber", f_scale=cfg.ransac_threshold_px, method="trf", tr_solver="exact", max_nfev=50).x
+    Rs, ts, _ = unpack(x)
+    r = residuals(x)[:-1].reshape(-1, 2)
     rms = float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
     if not np.isfinite(rms) or rms > cfg.max_reprojection_px:
         raise NotExcited(f"structure from motion: reprojection RMS {rms:.2f} px > {cfg.max_reprojection_px} px "
@@ -448,41 +452,84 @@ def initialise_window(pre: Preintegrated, observations: list, start: int, cfg: V
     return sfm, bg, first, refined, R_c0_b
 
 
+def window_states(alignment: Alignment, sfm: SfmWindow, R_c0_b: np.ndarray, p_BC: np.ndarray):
+    """The alignment's window in the world (gravity along -z: R_W_c0 (-g) = |g| e_z, yaw that of the
+    first camera, origin the first body): (R_W_c0, R_WB (N,3,3), p_WB (N,3), v_WB (N,3)), with the
+    body positions p_bk = s p_ck - R_bk p_BC."""
+    R_W_c0 = gravity_aligned_rotation(-alignment.gravity)
+    p_c0_b = alignment.scale * sfm.p_c0_c - R_c0_b @ p_BC
+    return (R_W_c0, np.einsum("ij,kjl->kil", R_W_c0, R_c0_b), (p_c0_b - p_c0_b[0]) @ R_W_c0.T,
+            alignment.velocities @ R_W_c0.T)
+
+
 def initialise_visual_inertial(pre: Preintegrated, observations: list, keyframe_t_ns: np.ndarray,
                                cfg: VisualInertialInitConfig, K: np.ndarray, T_BC: np.ndarray,
                                gravity_magnitude: float, yaw_sigma: float,
-                               announce=lambda start, reason: None) -> VisualInertialInit:
+                               announce=lambda start, reason: None, refine=None) -> VisualInertialInit:
     """Slide the window from keyframe 0 until one is accepted; NotExcited (the most frequent reason)
-    when none is. `announce(start, reason)` hears of each refused window."""
+    when none is. `announce(start, reason)` hears of each refused window.
+
+    refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W) -> backend.vi_refine's
+    WindowRefinement: the visual-inertial refinement of the window's linear estimate (None: the
+    linear estimate is handed over). Its result is accepted when its reprojection RMS is at most
+    max_reprojection_px, at least refine_min_valid_fraction of its
+    vision factors triangulate, and its scale is within a factor max_refined_scale_change of the linear one."""
     t0 = time.perf_counter()
     refusals = []
     n = cfg.window_keyframes
+    p_BC = np.asarray(T_BC, float)[:3, 3]
+    ez = np.array([0.0, 0.0, 1.0])
+    floor = cfg.gravity_sigma_floor_rad**2 * (np.eye(3) - np.outer(ez, ez))
     for start in range(0, max(1, len(observations) - n + 1)):
         try:
             sfm, bg, first, refined, R_c0_b = initialise_window(pre, observations, start, cfg, K, T_BC,
                                                                 gravity_magnitude)
+            R_W_c0, R_WB, p_WB, v_WB = window_states(refined, sfm, R_c0_b, p_BC)
+            cov_w = refined.covariance[3 * n:3 * n + 2, 3 * n:3 * n + 2] / gravity_magnitude**2
+            B_W = R_W_c0 @ refined.tangent_basis  # tilt axes (horizontal)
+            rotation_cov_W = B_W @ cov_w @ B_W.T + floor + yaw_sigma**2 * np.outer(ez, ez)
+            velocity_cov_W = (R_W_c0 @ refined.covariance[0:3, 0:3] @ R_W_c0.T
+                              + cfg.velocity_sigma_floor**2 * np.eye(3))
+            scale, details, ba = refined.scale, None, refined.acc_bias
+            if refine is not None:
+                r = refine(start, R_WB, p_WB, v_WB, bg, refined.acc_bias, rotation_cov_W)
+                # the scale: the metric length of the SfM's reference baseline (1 in SfM units)
+                c = r.p + np.einsum("kij,j->ki", r.R, p_BC)
+                scale = float(np.linalg.norm(c[sfm.reference] - c[0]))
+                change = scale / refined.scale
+                valid = r.vision_factors_valid / max(r.vision_factors, 1)
+                if not valid >= cfg.refine_min_valid_fraction:
+                    raise NotExcited(f"refinement: {100 * valid:.0f} % of the vision factors triangulate < "
+                                     f"{100 * cfg.refine_min_valid_fraction:.0f} % "
+                                     f"(vi_init.refine_min_valid_fraction): the window collapsed")
+                if not r.reprojection_rms_px <= cfg.max_reprojection_px:
+                    raise NotExcited(f"refinement: reprojection RMS {r.reprojection_rms_px:.2f} px > "
+                                     f"{cfg.max_reprojection_px} px (vi_init.max_reprojection_px)")
+                if not 1 / cfg.max_refined_scale_change <= change <= cfg.max_refined_scale_change:
+                    raise NotExcited(f"refinement: scale changed by a factor {change:.2f} from the linear "
+                                     f"alignment's, beyond {cfg.max_refined_scale_change} "
+                                     f"(vi_init.max_refined_scale_change)")
+                R_WB, v_WB, bg, ba = r.R, r.v, r.bias_gyro, r.bias_acc
+                rotation_cov_W = R_WB[0] @ r.pose_cov0[:3, :3] @ R_WB[0].T + floor
+                velocity_cov_W = r.velocity_cov0 + cfg.velocity_sigma_floor**2 * np.eye(3)
+                details = {"scale_change": change, "reprojection_rms_px": r.reprojection_rms_px,
+                           "cost_before": r.initial_cost, "cost": r.cost, "iterations": r.iterations,
+                           "vision_factors": r.vision_factors, "vision_factors_valid": r.vision_factors_valid,
+                           "start_scale_factor": r.start_scale_factor}
         except NotExcited as exc:
             refusals.append((start, str(exc)))
             announce(start, str(exc))
             continue
-        # the world: gravity along -z (R_W_c0 (-g) = |g| e_z), yaw that of the first camera
-        R_W_c0 = gravity_aligned_rotation(-refined.gravity)
-        R_WB = R_W_c0 @ R_c0_b[0]
-        cov_w = refined.covariance[3 * n:3 * n + 2, 3 * n:3 * n + 2] / gravity_magnitude**2
-        B_W = R_W_c0 @ refined.tangent_basis  # tilt axes (horizontal)
-        ez = np.array([0.0, 0.0, 1.0])
-        floor = cfg.gravity_sigma_floor_rad**2 * (np.eye(3) - np.outer(ez, ez))
-        rotation_cov_W = B_W @ cov_w @ B_W.T + floor + yaw_sigma**2 * np.outer(ez, ez)
-        velocity_cov_W = R_W_c0 @ refined.covariance[0:3, 0:3] @ R_W_c0.T + cfg.velocity_sigma_floor**2 * np.eye(3)
         return VisualInertialInit(
-            start=start, num_keyframes=n, t_ns=int(keyframe_t_ns[start]), R_WB=R_WB,
-            v_W=R_W_c0 @ refined.velocities[0], bias_gyro=bg, bias_acc=refined.acc_bias,
-            gravity_body=R_c0_b[0].T @ refined.gravity,
-            gravity_norm_before_refinement=float(np.linalg.norm(first.gravity)), scale=refined.scale,
+            start=start, num_keyframes=n, t_ns=int(keyframe_t_ns[start]), R_WB=R_WB[0],
+            v_W=v_WB[0], bias_gyro=bg, bias_acc=ba,
+            gravity_body=R_WB[0].T @ (-gravity_magnitude * ez),
+            gravity_norm_before_refinement=float(np.linalg.norm(first.gravity)), scale=scale,
             rotation_cov_W=rotation_cov_W, velocity_cov_W=velocity_cov_W, sfm=sfm,
             data_s=float((keyframe_t_ns[start + n - 1] - keyframe_t_ns[start]) * 1e-9),
             waited_s=float((keyframe_t_ns[start] - keyframe_t_ns[0]) * 1e-9),
-            seconds=time.perf_counter() - t0, refusals=tuple(refusals))
+            seconds=time.perf_counter() - t0, refusals=tuple(refusals), linear_scale=refined.scale,
+            refinement=details)
     if not refusals:
         raise NotExcited(f"too short: {len(observations)} keyframes, the window needs {n} (vi_init.window_keyframes)")
     reason = _reason_kind(refusals)

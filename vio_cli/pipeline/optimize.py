@@ -23,7 +23,7 @@ from vio_cli.backend.initialisation import (
     visual_inertial_state,
 )
 from vio_cli.backend.optimize import optimize
-from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe, starting_at
+from vio_cli.backend.problem import BackendProblem, keyframe_times, starting_at
 from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.atomic import check_output_dir
@@ -63,8 +63,7 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     elif cfg.init == "static":
         initial = static_state(imu, int(kf_t[0]), cfg.static_init, ds.file("imu"))
     else:
-        observations = observations_per_keyframe(trk, kf_t, str(tracks))
-        initial = visual_inertial_state(pre, observations, kf_t, camera, cfg.vi_init, cfg.prior, tracks, hooks.warn)
+        initial = visual_inertial_state(pre, trk, camera, cfg, tracks, hooks.warn)
         pre, trk = starting_at(pre, trk, initial.start_keyframe)
     problem = BackendProblem(pre=pre, tracks=trk, camera=camera, noise=ImuNoise.from_array(pre.noise),
                              initial=initial, imu=imu, pre_path=str(preintegrated), tracks_path=str(tracks))
