@@ -99,7 +99,8 @@ def main() -> None:
         met = sum(abs(r["gravity_direction_error_deg"]) <= 1 and abs(r["scale_error_percent"]) <= 5
                   and r["velocity_error_m_s"] <= 0.1 and r["ate_vi"] <= 1.5 * r["ate_gt"] for r in ok)
         print(f"medians over {len(ok)} starts ({len(rows) - len(ok)} refused): gravity "
-              f"{med['gravity_direction_error_deg']:.2f} deg, |scale| {med['scale_error_percent']:.1f} %, velocity {med['velocity_error_m_s']:.3f} m/s, init "
+              f"{med['gravity_direction_error_deg']:.2f} deg, |scale| {med['scale_error_percent']:.1f} %, "
+              f"velocity {med['velocity_error_m_s']:.3f} m/s, init "
               f"{med['init_s']:.1f} s, ATE ratio {ratio:.2f}; all targets met at {met} of {len(ok)}")
 
 
