@@ -163,7 +163,9 @@ def test_encodings(tmp_path, encoding, compressed):
     images = [rng.integers(0, np.iinfo(dtype).max, shape, dtype=dtype) for _ in range(4)]
     bag = _small_dataset_bag(tmp_path / "small.bag", "ros1", images, encoding, compressed)
     calib = _sensor_files(tmp_path, 32, 24)
-    res = _vio("convert", bag, "-o", tmp_path / "out", "--calibration", calib[0], "--calibration", calib[1])
+    level = {"mono16": "1", "bgr8": "9"}.get(encoding, "0")  # every PNG level is lossless
+    res = _vio("convert", bag, "-o", tmp_path / "out", "--calibration", calib[0], "--calibration", calib[1],
+               "--png-compression", level, "--workers", "1" if encoding == "rgb8" else "2")
     assert res.exit_code == 0, res.output
     folder = open_dataset(tmp_path / "out")
     frames = folder.camera_frames()

@@ -214,18 +214,28 @@ class BagDataset:
 
     def _messages(self, topic: str) -> Iterator[tuple[int, int, bytes, object]]:
         """(receive time, index, raw bytes, the open reader) of every message on `topic`, in bag order."""
+        for _, t_receive, k, raw, reader in self._messages_of((topic,)):
+            yield t_receive, k, raw, reader
+
+    def _messages_of(self, topics) -> Iterator[tuple[str, int, int, bytes, object]]:
+        """(topic, receive time, index on its topic, raw bytes, the open reader) of every message on
+        `topics`, in one pass over the bag in bag order (a bag's chunks hold all topics interleaved:
+        one pass per topic would read the images' bytes once per topic)."""
         with self._reader() as reader:
-            connections = [c for c in reader.connections if c.topic == topic]
-            k = 0
+            connections = [c for c in reader.connections if c.topic in topics]
+            counts = dict.fromkeys(topics, 0)
+            topic = topics[0]
             try:
-                for _, t_receive, raw in reader.messages(connections=connections):
-                    yield t_receive, k, raw, reader
-                    k += 1
+                for connection, t_receive, raw in reader.messages(connections=connections):
+                    topic = connection.topic
+                    k = counts[topic]
+                    yield topic, t_receive, k, raw, reader
+                    counts[topic] = k + 1
             except (InputError, GeneratorExit):
                 raise
             except Exception as err:
-                raise InputError(self.root, f"topic {topic}: cannot read message {k + 1} (truncated bag?): "
-                                            f"{err}") from None
+                raise InputError(self.root, f"topic {topic}: cannot read message {counts[topic] + 1} (truncated "
+                                            f"bag?): {err}") from None
 
     def _deserialize(self, reader, raw, msgtype: str, topic: str, k: int):
         try:
@@ -295,22 +305,10 @@ class BagDataset:
 
     def imu(self) -> ImuSamples:
         def read() -> ImuSamples:
-            topic, rows, times = self.imu_topic, [], []
-            for t_receive, k, raw, reader in self._messages(topic):
-                msg = self._deserialize(reader, raw, self.topics[topic][0], topic, k)
-                w, a = msg.angular_velocity, msg.linear_acceleration
-                times.append(self._time(msg, t_receive))
-                rows.append((w.x, w.y, w.z, a.x, a.y, a.z))
-            if len(rows) < 2:
-                raise InputError(self.root, f"topic {topic}: fewer than 2 IMU messages ({len(rows)})")
-            t_ns = np.asarray(times, dtype=np.int64)
-            self._check_increasing(t_ns, topic)
-            values = np.asarray(rows, dtype=float)
-            if not np.isfinite(values).all():
-                k = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
-                raise InputError(self.root, f"topic {topic}: message {k + 1} holds a non-finite value")
-            return ImuSamples(t_ns=t_ns, gyro=np.ascontiguousarray(values[:, :3]),
-                              acc=np.ascontiguousarray(values[:, 3:]))
+            rows = _ImuRows(self)
+            for t_receive, k, raw, reader in self._messages(self.imu_topic):
+                rows.add(t_receive, k, raw, reader)
+            return rows.finish()
 
         return self._read("imu", read)
 
@@ -361,13 +359,29 @@ class BagDataset:
 
         return self._read(("camera_frames", camera), read)
 
-    def image_messages(self) -> Iterator[tuple[int, object]]:
-        """(camera-clock time, deserialized message) of every image on the image topic, in bag order."""
+    def image_messages(self, *, with_imu_and_groundtruth: bool = False) -> Iterator[tuple[int, object]]:
+        """(camera-clock time, deserialized message) of every image on the image topic, in bag order.
+        with_imu_and_groundtruth: the IMU and ground-truth topics are read in the same pass over the bag
+        (what imu() and groundtruth() then return), for a reader that goes through the whole bag anyway."""
         topic = self.image_topic
         msgtype = self.topics[topic][0]
-        for t_receive, k, raw, reader in self._messages(topic):
+        if not with_imu_and_groundtruth:
+            for t_receive, k, raw, reader in self._messages(topic):
+                t = int(t_receive) if self.clock == "receive" else header_stamp_ns(raw, self.ros2)
+                yield t, self._deserialize(reader, raw, msgtype, topic, k)
+            return
+        rows = {self.imu_topic: _ImuRows(self)}
+        if self.has_groundtruth():
+            rows[self.groundtruth_topic] = _PoseRows(self)
+        for name, t_receive, k, raw, reader in self._messages_of((topic, *rows)):
+            if name != topic:
+                rows[name].add(t_receive, k, raw, reader)
+                continue
             t = int(t_receive) if self.clock == "receive" else header_stamp_ns(raw, self.ros2)
             yield t, self._deserialize(reader, raw, msgtype, topic, k)
+        self._parts["imu"] = rows[self.imu_topic].finish()
+        if self.has_groundtruth():
+            self._parts["groundtruth"] = rows[self.groundtruth_topic].finish()
 
     def _frontend_images(self, t_ns: np.ndarray) -> Iterator[tuple[int, np.ndarray | None, str]]:
         """CameraFrames.images: the frames at IMU-clock times t_ns, as the front end's grayscale."""
@@ -401,36 +415,10 @@ class BagDataset:
             if not self.has_groundtruth():
                 raise InputError(self.root, f"no ground-truth pose topic ({' or '.join(GROUNDTRUTH_TYPES)}) "
                                             f"in the bag")
-            topic = self.groundtruth_topic
-            msgtype = self.topics[topic][0]
-            times, poses, twists = [], [], []
-            for t_receive, k, raw, reader in self._messages(topic):
-                msg = self._deserialize(reader, raw, msgtype, topic, k)
-                times.append(self._time(msg, t_receive))
-                if msgtype.endswith("TransformStamped"):
-                    p, q = msg.transform.translation, msg.transform.rotation
-                else:
-                    pose = msg.pose.pose if msgtype.endswith("Odometry") else msg.pose
-                    p, q = pose.position, pose.orientation
-                poses.append((p.x, p.y, p.z, q.w, q.x, q.y, q.z))
-                if msgtype.endswith("Odometry"):
-                    v = msg.twist.twist.linear
-                    twists.append((v.x, v.y, v.z))
-            if len(poses) < 2:
-                raise InputError(self.root, f"topic {topic}: fewer than 2 poses ({len(poses)})")
-            t_ns = np.asarray(times, dtype=np.int64)
-            self._check_increasing(t_ns, topic)
-            values = np.asarray(poses, dtype=float)
-            norms = np.linalg.norm(values[:, 3:], axis=1)
-            bad = np.flatnonzero(~np.isfinite(values).all(axis=1) | (np.abs(norms - 1) > 1e-3))
-            if len(bad):
-                raise InputError(self.root, f"topic {topic}: message {int(bad[0]) + 1} holds a non-finite value "
-                                            f"or a quaternion that is not of unit norm")
-            q_wxyz = values[:, 3:] / norms[:, None]
-            velocity = None
-            if twists:
-                velocity = np.einsum("nij,nj->ni", quat_wxyz_to_rotation(q_wxyz), np.asarray(twists, dtype=float))
-            return groundtruth_from_poses(t_ns, values[:, :3], q_wxyz, velocity)
+            rows = _PoseRows(self)
+            for t_receive, k, raw, reader in self._messages(self.groundtruth_topic):
+                rows.add(t_receive, k, raw, reader)
+            return rows.finish()
 
         return self._read("groundtruth", read)
 
@@ -441,6 +429,78 @@ class BagDataset:
         if self.topics[self.groundtruth_topic][0].endswith("Odometry"):
             return "velocity from the odometry twist"
         return "velocity by central differences of the positions"
+
+
+class _ImuRows:
+    """sensor_msgs/Imu messages, one at a time, -> ImuSamples (checked: >= 2, increasing, finite)."""
+
+    def __init__(self, bag: BagDataset):
+        self.bag, self.topic = bag, bag.imu_topic
+        self.msgtype = bag.topics[self.topic][0]
+        self.times: list[int] = []
+        self.rows: list[tuple] = []
+
+    def add(self, t_receive: int, k: int, raw, reader) -> None:
+        msg = self.bag._deserialize(reader, raw, self.msgtype, self.topic, k)
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        self.times.append(self.bag._time(msg, t_receive))
+        self.rows.append((w.x, w.y, w.z, a.x, a.y, a.z))
+
+    def finish(self) -> ImuSamples:
+        bag, topic = self.bag, self.topic
+        if len(self.rows) < 2:
+            raise InputError(bag.root, f"topic {topic}: fewer than 2 IMU messages ({len(self.rows)})")
+        t_ns = np.asarray(self.times, dtype=np.int64)
+        bag._check_increasing(t_ns, topic)
+        values = np.asarray(self.rows, dtype=float)
+        if not np.isfinite(values).all():
+            k = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+            raise InputError(bag.root, f"topic {topic}: message {k + 1} holds a non-finite value")
+        return ImuSamples(t_ns=t_ns, gyro=np.ascontiguousarray(values[:, :3]), acc=np.ascontiguousarray(values[:, 3:]))
+
+
+class _PoseRows:
+    """PoseStamped / TransformStamped / Odometry messages, one at a time, -> GroundTruth (see
+    BagDataset.groundtruth)."""
+
+    def __init__(self, bag: BagDataset):
+        self.bag, self.topic = bag, bag.groundtruth_topic
+        self.msgtype = bag.topics[self.topic][0]
+        self.times: list[int] = []
+        self.poses: list[tuple] = []
+        self.twists: list[tuple] = []
+
+    def add(self, t_receive: int, k: int, raw, reader) -> None:
+        msgtype = self.msgtype
+        msg = self.bag._deserialize(reader, raw, msgtype, self.topic, k)
+        self.times.append(self.bag._time(msg, t_receive))
+        if msgtype.endswith("TransformStamped"):
+            p, q = msg.transform.translation, msg.transform.rotation
+        else:
+            pose = msg.pose.pose if msgtype.endswith("Odometry") else msg.pose
+            p, q = pose.position, pose.orientation
+        self.poses.append((p.x, p.y, p.z, q.w, q.x, q.y, q.z))
+        if msgtype.endswith("Odometry"):
+            v = msg.twist.twist.linear
+            self.twists.append((v.x, v.y, v.z))
+
+    def finish(self) -> GroundTruth:
+        bag, topic = self.bag, self.topic
+        if len(self.poses) < 2:
+            raise InputError(bag.root, f"topic {topic}: fewer than 2 poses ({len(self.poses)})")
+        t_ns = np.asarray(self.times, dtype=np.int64)
+        bag._check_increasing(t_ns, topic)
+        values = np.asarray(self.poses, dtype=float)
+        norms = np.linalg.norm(values[:, 3:], axis=1)
+        bad = np.flatnonzero(~np.isfinite(values).all(axis=1) | (np.abs(norms - 1) > 1e-3))
+        if len(bad):
+            raise InputError(bag.root, f"topic {topic}: message {int(bad[0]) + 1} holds a non-finite value "
+                                       f"or a quaternion that is not of unit norm")
+        q_wxyz = values[:, 3:] / norms[:, None]
+        velocity = None
+        if self.twists:
+            velocity = np.einsum("nij,nj->ni", quat_wxyz_to_rotation(q_wxyz), np.asarray(self.twists, dtype=float))
+        return groundtruth_from_poses(t_ns, values[:, :3], q_wxyz, velocity)
 
 
 class _Open:

@@ -24,7 +24,13 @@ from vio_cli.cli.progress import ProgressBars
                    "(default: Kalibr's <bag>-camchain-imucam.yaml and <bag>-imu.yaml beside the bag).")
 @click.option("--clock", type=click.Choice(["header", "receive"]), default="header", show_default=True,
               help="Message times: header stamps (when the sensor measured) or the bag's receive times.")
-def command(bag, out_dir, imu_topic, image_topic, groundtruth_topic, calibration, clock):
+@click.option("--png-compression", type=click.IntRange(0, 9), default=0, show_default=True,
+              help="zlib level of the raw images' PNGs (lossless at every level): 0 stores the pixels (the "
+                   "bag's speed, the raw size); 1 takes 3-15 times longer for a half (camera images) to a "
+                   "tenth (renders) of the bytes.")
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True,
+              help="Threads encoding and writing the PNGs.")
+def command(bag, out_dir, imu_topic, image_topic, groundtruth_topic, calibration, clock, png_compression, workers):
     """Convert BAG into a EuRoC ASL folder: mav0/imu0 (data.csv, sensor.yaml), mav0/cam0 (data.csv,
     sensor.yaml, data/ with one PNG per raw image, or the compressed image's own PNG/JPEG bytes) and,
     when the bag has a pose topic, mav0/state_groundtruth_estimate0/data.csv (velocity from an odometry
@@ -35,5 +41,5 @@ def command(bag, out_dir, imu_topic, image_topic, groundtruth_topic, calibration
     with ProgressBars(console) as bars:
         run = convert_bag(bag, out_dir, imu_topic=imu_topic, image_topic=image_topic,
                           groundtruth_topic=groundtruth_topic, calibration=calibration, clock=clock,
-                          hooks=bars.hooks)
+                          png_compression=png_compression, workers=workers, hooks=bars.hooks)
     console.print(f"vio convert: {run.describe()}", soft_wrap=True, highlight=False)
