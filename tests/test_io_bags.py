@@ -258,3 +258,62 @@ def test_tumvi_mocap_groundtruth(tmp_path):
 
     metrics = json.loads((tmp_path / "evaluation" / "metrics.json").read_text())
     assert metrics["ate_trans_rmse_m"] < 1e-9
+
+
+@pytest.fixture(scope="module")
+def sample_results(tmp_path_factory) -> Path:
+    """The sample's estimate: `vio run` on sample_data (track, preintegrate, optimize, evaluate)."""
+    out = tmp_path_factory.mktemp("sample_results")
+    res = _vio("run", SAMPLE, "-o", out)
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def _read_back(bag: Path) -> dict[str, list]:
+    """Every message of `bag` with rosbags, by topic: (receive time, message)."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list] = {}
+    with AnyReader([bag]) as reader:
+        for conn, t, raw in reader.messages(connections=reader.connections):
+            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+@pytest.mark.parametrize("storage", ["ros1", "mcap"])
+def test_results_to_bag_round_trip(sample_results, tmp_path, storage):
+    """`vio convert RESULTS --to bag`: trajectory.tum as Odometry and states.csv's keyframes as PoseStamped,
+    read back with rosbags equal to 1e-9, the twist the states' velocity in the body frame."""
+    from vio_cli.geometry.quaternion import quat_wxyz_to_rotation
+    from vio_cli.io.euroc import read_groundtruth_csv
+    from vio_cli.io.tum import read_tum
+
+    out = tmp_path / ("est.bag" if storage == "ros1" else "est_mcap")
+    res = _vio("convert", sample_results, "--to", "bag", "-o", out, "--storage", storage)
+    assert res.exit_code == 0, res.output
+    trajectory = read_tum(sample_results / "trajectory.tum")
+    states = read_groundtruth_csv(sample_results / "states.csv")
+    back = _read_back(out)
+    assert set(back) == {"/vio/odometry", "/vio/keyframes"}
+    odometry, keyframes = back["/vio/odometry"], back["/vio/keyframes"]
+    assert len(odometry) == len(trajectory) and len(keyframes) == len(states)
+    p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for _, m in odometry])
+    q = np.array([[m.pose.pose.orientation.w, m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                   m.pose.pose.orientation.z] for _, m in odometry])
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in odometry])
+    assert np.abs(p - trajectory.p).max() <= 1e-9
+    assert np.abs(np.einsum("nji,njk->nik", quat_wxyz_to_rotation(q), trajectory.R) - np.eye(3)).max() <= 1e-9
+    assert np.abs(t - trajectory.t_s).max() <= 1e-6  # TUM's float seconds; the stamps are states.csv's ns
+    assert odometry[0][1].header.frame_id == "world" and odometry[0][1].child_frame_id == "imu"
+    v = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z] for _, m in odometry])
+    assert np.abs(np.einsum("nij,nj->ni", trajectory.R, v) - states.v).max() <= 1e-9
+    kp = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in keyframes])
+    kq = np.array([[m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z]
+                   for _, m in keyframes])
+    kt = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in keyframes])
+    assert np.array_equal(kt, states.t_ns) and np.array_equal([t for t, _ in keyframes], states.t_ns)
+    assert np.abs(kp - states.p).max() <= 1e-9 and np.abs(kq - states.q_wxyz).max() <= 1e-9
+    # again into the same path: refused, the bag kept
+    _one_line_error(_vio("convert", sample_results, "--to", "bag", "-o", out, "--storage", storage), "exists already")
+    assert len(_read_back(out)["/vio/odometry"]) == len(trajectory)
+    _one_line_error(_vio("convert", tmp_path, "--to", "bag"), "no trajectory.tum")

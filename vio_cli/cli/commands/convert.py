@@ -1,4 +1,5 @@
-"""`vio convert`: a ROS bag (ROS 1 .bag, ROS 2 sqlite3 or MCAP) -> a EuRoC ASL folder."""
+"""`vio convert`: a ROS bag (ROS 1 .bag, ROS 2 sqlite3 or MCAP) -> a EuRoC ASL folder; a run's results
+(trajectory.tum, states.csv) -> a bag (--to bag)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,15 @@ from vio_cli.cli.progress import ProgressBars
 
 @click.command("convert")
 @click.argument("bag", type=click.Path())
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="The dataset folder to write (must not exist yet, or be empty).")
+@click.option("-o", "--out", "out_dir", default=None, type=click.Path(),
+              help="The dataset folder to write (must not exist yet, or be empty); with --to bag the bag "
+                   "(default: BAG/trajectory.bag, or BAG/trajectory_<storage> for ROS 2).")
+@click.option("--to", "to", type=click.Choice(["folder", "bag"]), default="folder", show_default=True,
+              help="folder: BAG -> a EuRoC ASL folder; bag: the output folder of vio run / optimize given as "
+                   "BAG -> a bag of its trajectory (nav_msgs/Odometry on /vio/odometry) and keyframe poses "
+                   "(geometry_msgs/PoseStamped on /vio/keyframes).")
+@click.option("--storage", type=click.Choice(["ros1", "sqlite3", "mcap"]), default="ros1", show_default=True,
+              help="With --to bag: ROS 1 .bag, or a ROS 2 bag folder in sqlite3 or MCAP storage.")
 @click.option("--imu-topic", default=None, help="sensor_msgs/Imu topic (default: the bag's only one).")
 @click.option("--image-topic", default=None,
               help="sensor_msgs/Image or CompressedImage topic (default: the bag's only one, or the "
@@ -30,13 +38,31 @@ from vio_cli.cli.progress import ProgressBars
                    "tenth (renders) of the bytes.")
 @click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True,
               help="Threads encoding and writing the PNGs.")
-def command(bag, out_dir, imu_topic, image_topic, groundtruth_topic, calibration, clock, png_compression, workers):
+def command(bag, out_dir, to, storage, imu_topic, image_topic, groundtruth_topic, calibration, clock,
+            png_compression, workers):
     """Convert BAG into a EuRoC ASL folder: mav0/imu0 (data.csv, sensor.yaml), mav0/cam0 (data.csv,
     sensor.yaml, data/ with one PNG per raw image, or the compressed image's own PNG/JPEG bytes) and,
     when the bag has a pose topic, mav0/state_groundtruth_estimate0/data.csv (velocity from an odometry
     twist or by central differences, biases zero). The folder appears complete or not at all.
+
+    With --to bag, BAG is a results folder (vio run / vio optimize -o) and the bag written holds its
+    estimate, for RViz or Foxglove beside the recording.
     """
+    if to == "bag":
+        from pathlib import Path
+
+        from vio_cli.pipeline.results_bag import results_to_bag
+
+        if out_dir is None:
+            out_dir = Path(bag) / ("trajectory.bag" if storage == "ros1" else f"trajectory_{storage}")
+        run = results_to_bag(bag, out_dir, storage)
+        console.print(f"vio convert: {run.describe()}", soft_wrap=True, highlight=False)
+        return
+    from vio_cli.io.errors import InputError
     from vio_cli.pipeline.convert import convert_bag
+
+    if out_dir is None:
+        raise InputError(bag, "give the dataset folder to write with -o")
 
     with ProgressBars(console) as bars:
         run = convert_bag(bag, out_dir, imu_topic=imu_topic, image_topic=image_topic,
