@@ -317,3 +317,20 @@ def test_results_to_bag_round_trip(sample_results, tmp_path, storage):
     _one_line_error(_vio("convert", sample_results, "--to", "bag", "-o", out, "--storage", storage), "exists already")
     assert len(_read_back(out)["/vio/odometry"]) == len(trajectory)
     _one_line_error(_vio("convert", tmp_path, "--to", "bag"), "no trajectory.tum")
+
+
+def test_run_on_bag_equals_run_on_converted_folder(bags, sample_results, tmp_path):
+    """`vio run` on the MCAP bag (Kalibr files beside it) and on its conversion: the same ATE (measured
+    equal to 1e-15 relative: the odometry twist R (R^T v) against the CSV's v), and on the sample folder
+    itself the same trajectory."""
+    import json
+
+    converted = tmp_path / "converted"
+    assert _vio("convert", bags["mcap"], "-o", converted).exit_code == 0
+    ates = {}
+    for source, name in ((bags["mcap"], "bag"), (converted, "folder")):
+        res = _vio("run", source, "-o", tmp_path / name)
+        assert res.exit_code == 0, res.output
+        ates[name] = json.loads((tmp_path / name / "evaluation" / "metrics.json").read_text())["ate_trans_rmse_m"]
+    assert ates["bag"] == pytest.approx(ates["folder"], rel=1e-9, abs=0)
+    assert (tmp_path / "bag" / "tracks.csv").read_text() == (sample_results / "tracks.csv").read_text()
