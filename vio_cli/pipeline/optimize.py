@@ -16,14 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.initialisation import (
-    groundtruth_state,
-    initialisation_errors,
-    static_state,
-    visual_inertial_state,
-)
+from vio_cli.backend.initialisation import groundtruth_state, initialisation_errors, static_state
 from vio_cli.backend.optimize import optimize
 from vio_cli.backend.problem import BackendProblem, keyframe_times, starting_at
+from vio_cli.backend.vi_initial_state import visual_inertial_state
 from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.atomic import check_output_dir

@@ -1,0 +1,89 @@
+"""The first state from a moving start, without ground truth (--init visual-inertial): the
+visual-inertial initialiser (backend/vi_init.py) on the first keyframes that excite it, refined by the
+back end's own graph on that window (backend/vi_refine.py), as the InitialState the back end starts
+from. A module of its own: it builds problems and graphs, which the InitialState they carry must not
+depend on."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vio_cli.backend.config import OptimizeConfig
+from vio_cli.backend.initialisation import InitialState
+from vio_cli.data import CameraSensor, Preintegrated, Tracks
+from vio_cli.io.errors import InputError
+
+
+def visual_inertial_state(pre: Preintegrated, tracks: Tracks, camera: CameraSensor, cfg: OptimizeConfig,
+                          path: str | Path | None = None, warn=lambda message: None) -> InitialState:
+    """The state at the first keyframe of the first window the initialiser accepts (backend.vi_init),
+    refined (vi_init.refine) by the back end's graph on that window (backend.vi_refine), with its
+    covariance. InputError naming `path` (the tracks) when no window excites it."""
+    from dataclasses import replace
+
+    from vio_cli.backend.problem import BackendProblem, keyframe_range, keyframe_times, observations_per_keyframe
+    from vio_cli.backend.vi_init import NotExcited, initialise_visual_inertial
+    from vio_cli.backend.vi_refine import refine_window
+    from vio_cli.imu.noise import ImuNoise
+
+    said = set()
+
+    def announce(start, reason):  # one line per kind of refusal, not one per window
+        kind = reason.split(":")[0]
+        if kind not in said:
+            said.add(kind)
+            warn(f"--init visual-inertial: waiting (window from keyframe {start}): {reason}")
+
+    vi, prior = cfg.vi_init, cfg.prior
+    keyframe_t_ns = keyframe_times(pre, str(path))
+    observations = observations_per_keyframe(tracks, keyframe_t_ns, str(path))
+    g = float(np.linalg.norm(pre.gravity))
+    yaw_sigma = float(min(prior.rotation_sigma))
+    # the refinement's graph: the back end's, with the gauge prior on the window's first state
+    refine_cfg = replace(cfg, prior=replace(prior, bias_acc_sigma=vi.refine_bias_acc_sigma))
+    # no dynamic outlier rejection there: from the linear solve's biased scale the reprojection errors
+    # are large at first, and the factors rejected then would leave the window to the IMU alone
+    refine_cfg = replace(refine_cfg, vision=replace(cfg.vision, dynamic_outlier_rejection_threshold=-1.0))
+    noise = ImuNoise.from_array(pre.noise)
+
+    def refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W):
+        pose_cov = np.zeros((6, 6))
+        pose_cov[:3, :3] = R_WB[0].T @ rotation_cov_W @ R_WB[0]
+        pose_cov[3:, 3:] = prior.position_sigma**2 * np.eye(3)
+        gauge = InitialState(int(keyframe_t_ns[start]), R_WB[0], p_WB[0], v_WB[0], bias_gyro, bias_acc,
+                             "visual-inertial", pose_covariance=pose_cov,
+                             velocity_covariance=vi.refine_velocity_sigma**2 * np.eye(3))
+        pre_w, tracks_w = keyframe_range(pre, tracks, start, start + vi.window_keyframes)
+        problem = BackendProblem(pre=pre_w, tracks=tracks_w, camera=camera, noise=noise, initial=gauge)
+        return refine_window(problem, refine_cfg, R_WB, p_WB, v_WB, bias_gyro, bias_acc, vi.refine_scale_grid)
+
+    try:
+        r = initialise_visual_inertial(pre, observations, keyframe_t_ns, vi, camera.K, np.asarray(camera.T_BS, float),
+                                       g, yaw_sigma, announce, refine if vi.refine else None)
+    except NotExcited as exc:
+        raise InputError(path, f"--init visual-inertial: {exc}") from None
+    # the prior: rotation (body axes: the right perturbation R Exp(d), d_W = R d_B), position, velocity
+    rot_cov_B = r.R_WB.T @ r.rotation_cov_W @ r.R_WB
+    pose_cov = np.zeros((6, 6))
+    pose_cov[:3, :3] = rot_cov_B
+    pose_cov[3:, 3:] = prior.position_sigma**2 * np.eye(3)
+    details = {
+        "start_keyframe": r.start, "window_keyframes": r.num_keyframes, "data_s": r.data_s, "waited_s": r.waited_s,
+        "seconds": r.seconds, "gravity_body": [float(x) for x in r.gravity_body],
+        "gravity_norm_before_refinement": r.gravity_norm_before_refinement, "scale": r.scale,
+        "velocity_world": [float(x) for x in r.v_W], "velocity_body": [float(x) for x in r.R_WB.T @ r.v_W],
+        "acc_bias_estimated": bool(np.any(r.bias_acc != 0)),
+        "sigma_gravity_direction_deg": float(np.degrees(np.sqrt(np.trace(r.rotation_cov_W[:2, :2]) / 2))),
+        "sigma_velocity": float(np.sqrt(np.trace(r.velocity_cov_W) / 3)),
+        "sfm_reprojection_rms_px": r.sfm.reprojection_rms_px, "sfm_points": r.sfm.num_points,
+        "sfm_parallax_px": r.sfm.parallax_px, "windows_refused": len(r.refusals),
+        "reference_t_ns": int(keyframe_t_ns[r.start + r.sfm.reference]),
+        "linear_scale": r.linear_scale,
+    }
+    if r.refinement is not None:
+        details["refinement"] = r.refinement
+    return InitialState(int(r.t_ns), r.R_WB, np.zeros(3), r.v_W, r.bias_gyro, r.bias_acc, "visual-inertial",
+                        pose_covariance=pose_cov, velocity_covariance=r.velocity_cov_W, start_keyframe=r.start,
+                        details=details)
