@@ -13,7 +13,7 @@ Targets: gravity <= 1 deg, scale <= 5 %, velocity <= 0.1 m/s, ATE <= 1.5x the gr
 Run (the 30 s circle, seeds 0-2, and the real EuRoC V1_02 IMU):
   for s in 0 1 2; do vio simulate -o /tmp/bi/c$s --seed $s --duration 30;
     vio preintegrate /tmp/bi/c$s --keyframes /tmp/bi/c$s/tracks.csv -o /tmp/bi/c${s}_pre.npz; done
-  vio simulate --from ../shared/data/euroc_v1_02_imu -o /tmp/bi/r   # the whole 40 s recording (--duration does not apply with --from)
+  vio simulate --from ../shared/data/euroc_v1_02_imu -o /tmp/bi/r   # all 40 s (no --duration with --from)
   vio preintegrate /tmp/bi/r --keyframes /tmp/bi/r/tracks.csv -o /tmp/bi/r_pre.npz
   python benchmarks/bench_init.py /tmp/bi/c0 /tmp/bi/c1 /tmp/bi/c2 /tmp/bi/r --starts 10
 """
