@@ -8,6 +8,7 @@ solver: isam2            # isam2 (one update per keyframe, full smoothing) | bat
 imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
 init: groundtruth        # groundtruth (dataset's GT at the first keyframe) | static (still period at the start)
                          # | visual-inertial (moving start: SfM + IMU alignment, section vi_init)
+imu_only: false          # accept tracks that make no vision factor (an IMU-only estimate); else refused
 integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
 
 prior:                   # first state; yaw and position are unobservable, only this prior fixes them

@@ -202,3 +202,25 @@ def test_observations_of_a_second_camera_are_refused_in_one_line(sim_folder, tmp
     assert r.exit_code == 2 and r.output.strip().count("\n") == 0
     assert "t.csv: observations of cameras other than cam0" in r.output
     assert not (tmp_path / "o").exists()
+
+
+def test_tracks_without_a_vision_factor_are_refused_unless_imu_only(tmp_path):
+    """One keyframe of tracks, or every feature seen once: optimize would write an IMU-only trajectory
+    without saying so; it refuses (exit 2, naming the tracks file) unless --imu-only is given."""
+    from vio_cli.data import Tracks
+
+    ds, pre, tracks_path, _ = write_optimize_inputs(tmp_path, 6.0, 0)
+    tracks = read_tracks(tracks_path)
+    first = tracks.select(tracks.t_ns == tracks.t_ns[0])
+    once = Tracks(tracks.t_ns, np.arange(len(tracks)), tracks.uv)  # a new id on every row
+    for name, bad in (("one_keyframe", first), ("seen_once", once)):
+        path = tmp_path / f"{name}.csv"
+        write_tracks(path, bad)
+        res = CliRunner().invoke(cli, ["optimize", str(ds), "--preintegrated", str(pre), "--tracks", str(path),
+                                       "-o", str(tmp_path / f"out_{name}")])
+        assert res.exit_code == 2, res.output
+        assert str(path) in res.output and "IMU-only" in res.output and not (tmp_path / f"out_{name}").exists()
+    res = CliRunner().invoke(cli, ["optimize", str(ds), "--preintegrated", str(pre), "--tracks",
+                                   str(tmp_path / "seen_once.csv"), "-o", str(tmp_path / "imu_only"), "--imu-only"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "imu_only" / "trajectory.tum").exists()

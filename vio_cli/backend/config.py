@@ -348,6 +348,8 @@ class OptimizeConfig:
     # "gtsam": GTSAM's native ImuFactor integrated from the dataset's raw samples
     imu_factor: ImuFactorKind = "ours"
     init: InitSource = "groundtruth"
+    # allow a problem without any vision factor (an IMU-only estimate); otherwise such input is refused
+    imu_only: bool = False
     # GTSAM ImuFactor only: covariance of the position integration (small: our model has none)
     integration_sigma: float = 1e-4
     prior: PriorConfig = field(default_factory=PriorConfig)

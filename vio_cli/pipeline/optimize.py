@@ -43,6 +43,13 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     trk = read_tracks(tracks)
     if len(trk) == 0:
         raise InputError(tracks, "no observations")
+    if not cfg.imu_only:
+        _, seen = np.unique(trk.feature_id, return_counts=True)
+        if not np.any(seen >= 2):
+            where = (f"all {len(trk)} observations are at one keyframe" if len(np.unique(trk.t_ns)) == 1
+                     else f"each of its {len(seen)} features is seen at one keyframe only")
+            raise InputError(tracks, f"{where}: no vision factor, the estimate would be IMU-only "
+                                     f"(--imu-only for that)")
     camera = ds.camera_sensor()
     inputs = {"preintegrated": Path(preintegrated), "tracks": Path(tracks), "cam0_sensor": ds.file("camera_sensor")}
     imu = None
@@ -133,6 +140,9 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
         hooks.progress("optimize", i, n, f"{i / max(time.perf_counter() - started, 1e-9):.1f} kf/s")
 
     res = optimize(problem, cfg, progress)
+    if not cfg.imu_only and res.stats.get("smart_factors", 0) == 0:
+        raise InputError(tracks, "no track made a vision factor (too little parallax or too short): the estimate "
+                                 "would be IMU-only (--imu-only for that)")
     info = run_info(dataset, cfg, problem, inputs, res)
     write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance)
     return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor)

@@ -30,9 +30,12 @@ from vio_cli.config import load_config
 @click.option("--init", "init", type=click.Choice(choices(OptimizeConfig, "init")), default=None,
               help="First state from the ground truth, from a still period at the start, or from the tracks and "
                    "the IMU over the first keyframes (visual-inertial: a moving start). [config: init]")
+@click.option("--imu-only", "imu_only", is_flag=True, default=None,
+              help="Accept tracks that make no vision factor (an IMU-only estimate); refused otherwise. "
+                   "[config: imu_only]")
 @config_option
 @set_option
-def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, init, config_path, overrides):
+def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, init, imu_only, config_path, overrides):
     """Estimate all keyframe states (pose, velocity, IMU bias) of DATASET.
 
     Exit codes: 0 ok, 2 bad input, 3 numerical failure (indeterminant system, NaN, runaway bias).
@@ -42,6 +45,8 @@ def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, ini
     extra = [f"{k}={v}" for k, v in (("solver", solver), ("imu_factor", imu_factor), ("init", init)) if v]
     if lag is not None:
         extra.append(f"fixed_lag.lag_s={lag!r}")
+    if imu_only:
+        extra.append("imu_only=true")
     cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra)
     with ProgressBars(console) as bars:
         run = run_optimize(dataset, preintegrated, tracks, outdir, cfg, hooks=bars.hooks)
