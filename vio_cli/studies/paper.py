@@ -204,9 +204,10 @@ def fig13(req: FigureRequest) -> PaperFigure:
     return PaperFigure("fig13", _png(fig), csv, summary)
 
 
-# Fig. 9's real-time estimate is consistent with 1 cm position relinearisation (the default 5 cm, chosen
-# for speed at real scale, leaves it overconfident: README, "The one thing that got worse")
-FIG9_OPTIMIZE = ("isam2.relinearize_threshold.position=0.01",)
+# the Monte Carlo figures (7-9) run iSAM2 with 1 cm position relinearisation: the real-time estimate is
+# consistent with it, while the default 5 cm, chosen for speed at real scale, leaves the position
+# overconfident (README, "The one thing that got worse")
+PAPER_OPTIMIZE = ("isam2.relinearize_threshold.position=0.01",)
 
 
 def fig9(req: FigureRequest) -> PaperFigure:
@@ -214,7 +215,7 @@ def fig9(req: FigureRequest) -> PaperFigure:
 
     runs = req.runs or (4 if req.quick else 50)
     duration = 20.0 if req.quick else None
-    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, FIG9_OPTIMIZE)) for seed in range(runs)]
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, PAPER_OPTIMIZE)) for seed in range(runs)]
     sweep = run_sweep(nees_run, items, req.out_dir, ".npz", req.sweep,
                       preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
     if sweep.failed:
@@ -248,7 +249,7 @@ def fig9(req: FigureRequest) -> PaperFigure:
                f"(the band [5.0, 7.0] for 6 dof over 50 runs; our target: inside for >= 95 % of the "
                f"keyframes).\n\n"
                f"Ours ({runs} runs{', 20 s each' if duration else ''}, iSAM2 with "
-               f"{', '.join(FIG9_OPTIMIZE)}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
+               f"{', '.join(PAPER_OPTIMIZE)}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
                f"{r['median']:.2f}, mean {r['mean']:.2f}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "
                f"{100 * r['in_band']:.0f} % of keyframes in it ({100 * r['above']:.0f} % above, "
                f"{100 * r['below']:.0f} % below); position {real['position']['mean']:.2f}, rotation "
@@ -261,7 +262,7 @@ def _monte_carlo_runs(req: FigureRequest, default_runs: int):
 
     runs = req.runs or (3 if req.quick else default_runs)
     duration = 20.0 if req.quick else None
-    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, ())) for seed in range(runs)]
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, PAPER_OPTIMIZE)) for seed in range(runs)]
     sweep = run_sweep(errors_run, items, req.out_dir, ".npz", req.sweep,
                       preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
     if sweep.failed:
@@ -297,7 +298,8 @@ def fig7(req: FigureRequest) -> PaperFigure:
     summary = (f"# Fig. 7: iSAM2 against batch smoothing\n\n"
                f"Paper: \"Fig. 7 shows that the accuracy of iSAM2 is practically the same as the batch "
                f"estimate\" (our target: iSAM2 within 10 % of batch).\n\n"
-               f"Ours ({runs} runs{', 20 s each' if duration else ''}, --init groundtruth, defaults): position RMSE "
+               f"Ours ({runs} runs{', 20 s each' if duration else ''}, --init groundtruth, "
+               f"{', '.join(PAPER_OPTIMIZE)}): position RMSE "
                f"averaged over time {mean_pos['isam2']:.4f} m (iSAM2) against {mean_pos['batch']:.4f} m (batch), "
                f"ratio {mean_pos['isam2'] / mean_pos['batch']:.3f}; rotation {mean_rot['isam2']:.4f} against "
                f"{mean_rot['batch']:.4f} deg, ratio {mean_rot['isam2'] / mean_rot['batch']:.3f}.\n")
@@ -330,7 +332,8 @@ def fig8(req: FigureRequest) -> PaperFigure:
                f"confirming that our approach is consistent. ... the uncertainty on roll and pitch remains "
                f"bounded. In contrast, global yaw and position cannot be measured and the uncertainty slowly "
                f"grows over time.\"\n\n"
-               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 defaults, real-time estimate): "
+               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 with {', '.join(PAPER_OPTIMIZE)}, real-time "
+               f"estimate): "
                f"{100 * inside.mean():.1f} % of the keyframe errors (keyframes 10.. end, 6 axes) inside 3 sigma "
                f"(99.7 % expected for a Gaussian); per axis " + ", ".join(f"{100 * x:.1f} %" for x in inside.mean(0))
                + ".\n")
