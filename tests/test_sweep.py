@@ -36,7 +36,14 @@ def test_a_failed_item_is_reported_and_the_others_finish(tmp_path):
     items = ITEMS[:2] + [SweepItem("seed_bad", (-1, 10.0, ()))]  # a negative seed: the simulator refuses it
     result = run_sweep(nees_run, items, tmp_path, ".npz", SweepOptions(workers=2))
     assert set(result.finished) == {"seed_0000", "seed_0001"} and set(result.failed) == {"seed_bad"}
-    assert "seed_bad" in result.describe() and not (tmp_path / "items" / "seed_bad.npz").exists()
+    assert "seed_bad" in result.describe() and not list((tmp_path / "items").glob("seed_bad*"))
+
+
+def test_a_changed_config_does_not_reuse_old_results(tmp_path):
+    run_sweep(nees_run, ITEMS[:1], tmp_path, ".npz", SweepOptions(workers=1))
+    other = [SweepItem("seed_0000", (0, 10.0, ("isam2.relinearize_skip=1",)))]
+    again = run_sweep(nees_run, other, tmp_path, ".npz", SweepOptions(workers=1))
+    assert again.skipped == [] and len(list((tmp_path / "items").iterdir())) == 2
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +61,9 @@ def test_dask_scheduler_gives_the_serial_results(dask_cluster, tmp_path):
     dask = CliRunner().invoke(cli, args + ["-o", str(tmp_path / "dask"), "--scheduler", dask_cluster.scheduler_address])
     assert serial.exit_code == 0, serial.output
     assert dask.exit_code == 0, dask.output
-    for name in ("fig9.csv", "summary.md", *(f"items/seed_{s:04d}.npz" for s in range(4))):
+    items = sorted(p.name for p in (tmp_path / "serial" / "items").iterdir())
+    assert len(items) == 4 and items == sorted(p.name for p in (tmp_path / "dask" / "items").iterdir())
+    for name in ("fig9.csv", "summary.md", *(f"items/{n}" for n in items)):
         assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
 
 

@@ -4,7 +4,8 @@ core of this machine (a process pool, the default), or on a Dask cluster (`sched
 items re-run by Dask).
 
 Every item is a call fn(*args) of a module-level function returning the bytes of the item's result
-file. The driver writes each result, atomically, to OUT/items/KEY.SUFFIX as it arrives, so:
+file. The driver writes each result, atomically, to OUT/items/KEY-DIGEST.SUFFIX as it arrives (DIGEST:
+of the function and its arguments, so that a changed config never reuses an old result), so:
 - the results land in the same layout however the sweep ran (serial, pool or Dask), and an
   aggregate computed from them in key order is byte-identical;
 - a re-run skips the items whose file exists;
@@ -13,6 +14,7 @@ file. The driver writes each result, atomically, to OUT/items/KEY.SUFFIX as it a
 
 from __future__ import annotations
 
+import hashlib
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -25,7 +27,7 @@ from vio_cli.io.atomic import ensure_output_dir, write_files
 
 @dataclass(frozen=True)
 class SweepItem:
-    key: str  # unique and file-safe: the result is items/KEY.SUFFIX
+    key: str  # unique and file-safe: the result is items/KEY-DIGEST.SUFFIX
     args: tuple
 
 
@@ -49,6 +51,12 @@ class SweepResult:
         return text
 
 
+def item_file_name(fn: Callable, item: SweepItem, suffix: str) -> str:
+    """KEY-DIGEST.SUFFIX: DIGEST is of fn's qualified name and repr(item.args)."""
+    digest = hashlib.sha256(f"{fn.__module__}.{fn.__qualname__}{item.args!r}".encode()).hexdigest()[:12]
+    return f"{item.key}-{digest}{suffix}"
+
+
 def _reason(exc: BaseException) -> str:
     text = f"{type(exc).__name__}: {exc}".strip().replace("\n", " ")
     return text if len(text) <= 300 else text[:297] + "..."
@@ -65,8 +73,9 @@ def run_sweep(fn: Callable[..., bytes], items: Sequence[SweepItem], out_dir: str
     items_dir = ensure_output_dir(Path(out_dir) / "items")
     result = SweepResult(items_dir)
     todo = []
+    names = {it.key: item_file_name(fn, it, suffix) for it in items}
     for it in items:
-        path = items_dir / f"{it.key}{suffix}"
+        path = items_dir / names[it.key]
         if path.exists():
             result.finished[it.key] = path
             result.skipped.append(it.key)
@@ -75,7 +84,7 @@ def run_sweep(fn: Callable[..., bytes], items: Sequence[SweepItem], out_dir: str
 
     def done(key: str, data: bytes | None, exc: BaseException | None) -> None:
         if exc is None:
-            result.finished[key] = write_files(items_dir, {f"{key}{suffix}": data})[0]
+            result.finished[key] = write_files(items_dir, {names[key]: data})[0]
         else:
             result.failed[key] = _reason(exc)
         if on_item is not None:
