@@ -118,3 +118,37 @@ def test_simulate_from_a_recording_too_small_for_the_config(sim_and_pre, tmp_pat
     res = CliRunner().invoke(cli, ["simulate", "-o", str(tmp_path / "s"), "--from", str(sim)])
     _one_line_error(res, "--from", "camera.max_observations_per_frame")
     assert not (tmp_path / "s").exists()
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_no_command_writes_over_its_own_inputs(sim_and_pre, tmp_path):
+    """An output path that is one of the command's inputs is refused before any work (issue 17 family 5),
+    and the input is left byte for byte as it was."""
+    sim, pre = sim_and_pre
+    states_in = tmp_path / "o" / "states.csv"
+    states_in.parent.mkdir()
+    states_in.write_bytes((sim / "tracks.csv").read_bytes())
+    before = _snapshot(sim) | _snapshot(tmp_path)
+    cases = [
+        (["preintegrate", sim, "--rate", "4", "-o", sim / "mav0" / "imu0" / "data.csv"], "imu0/data.csv"),
+        (["preintegrate", sim, "--keyframes", sim / "tracks.csv", "-o", sim / "tracks.csv"], "tracks.csv"),
+        (["track", sim, "-o", sim / "mav0" / "cam0" / "data.csv"], "cam0/data.csv"),
+        (["optimize", sim, "--preintegrated", pre, "--tracks", states_in, "-o", tmp_path / "o"], "states.csv"),
+        (["run", sim, "-o", sim], "is inside the dataset"),
+    ]
+    for args, fragment in cases:
+        res = CliRunner().invoke(cli, [str(a) for a in args])
+        _one_line_error(res, fragment)
+    assert (_snapshot(sim) | _snapshot(tmp_path)) == before
+
+
+def test_a_plain_npy_where_the_npz_goes(sim_and_pre, tmp_path):
+    sim, _ = sim_and_pre
+    npy = tmp_path / "pre.npy"
+    np.save(npy, np.zeros(3))
+    res = _optimize(sim, npy, tmp_path / "out")
+    _one_line_error(res, str(npy), "single array (.npy)")
+    assert not (tmp_path / "out").exists()

@@ -132,3 +132,27 @@ def atomic_output_dir(path: str | Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def dataset_files(dataset) -> list[Path]:
+    """The files a Dataset reads (its `file(part)` for every part), for refuse_writing_over_inputs."""
+    out = []
+    for part in ("imu", "imu_sensor", "camera_frames", "camera_sensor", "groundtruth"):
+        try:
+            out.append(Path(dataset.file(part)))
+        except (KeyError, ValueError):
+            continue
+    return out
+
+
+def refuse_writing_over_inputs(outputs, inputs) -> None:
+    """InputError naming the output when it is one of the command's inputs (the same file once links and
+    relative paths are resolved): a command never writes over what it reads."""
+    def resolved(p) -> Path:
+        return Path(os.path.realpath(os.path.abspath(p)))
+
+    sources = {resolved(p): Path(p) for p in inputs if p is not None}
+    for out in outputs:
+        src = sources.get(resolved(out))
+        if src is not None:
+            raise InputError(out, f"is an input of this command ({src}); write the output elsewhere")

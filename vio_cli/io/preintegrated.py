@@ -48,7 +48,10 @@ def load_preintegrated(path: str | Path) -> Preintegrated:
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a plain .npy array
+            raise InputError(path, f"is a single array (.npy), not a {FORMAT} .npz archive")
+        with loaded as z:
             data = {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise InputError(path, f"not a readable .npz file: {exc}") from None

@@ -22,10 +22,10 @@ from vio_cli.backend.problem import BackendProblem, keyframe_times, starting_at
 from vio_cli.backend.vi_initial_state import visual_inertial_state
 from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise
-from vio_cli.io.atomic import check_output_dir
+from vio_cli.io.atomic import check_output_dir, dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
-from vio_cli.io.optimize_outputs import write_optimize_outputs
+from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_optimize_outputs
 from vio_cli.io.preintegrated import load_preintegrated
 from vio_cli.io.provenance import sha256_file, versions
 from vio_cli.io.tracks import read_tracks
@@ -130,6 +130,8 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     """Estimate every keyframe state of DATASET and write the output folder (all files or none).
     BackendError (an InputError) on a numerical failure."""
     check_output_dir(out_dir)  # fail before the optimisation, not after it
+    refuse_writing_over_inputs([Path(out_dir) / name for name in (*OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE)],
+                               [preintegrated, tracks, *dataset_files(open_dataset(dataset))])
     problem, inputs = load_problem(dataset, preintegrated, tracks, cfg, hooks)
     started = None
 

@@ -12,6 +12,7 @@ from vio_cli.data import Dataset, Preintegrated, interpolate_groundtruth
 from vio_cli.geometry.rigid import gravity_vector
 from vio_cli.imu.config import ImuConfig
 from vio_cli.imu.preintegration import consecutive_intervals, keyframe_times_at_rate, preintegrate_intervals
+from vio_cli.io.atomic import dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.preintegrated import save_preintegrated
@@ -81,6 +82,7 @@ def run_preintegrate(dataset: str | Path, out_path: str | Path, config: ImuConfi
     (the back end corrects it to first order, eq. 44) or the ground truth's at each t_i (studies);
     the noise densities are the IMU calibration's unless `config` overrides them."""
     ds = open_dataset(dataset)
+    refuse_writing_over_inputs([out_path], [*dataset_files(ds), keyframes.file])
     noise = config.resolve(ds.imu_sensor())
     imu = ds.imu()
     gt = ds.groundtruth() if bias_from_groundtruth else None

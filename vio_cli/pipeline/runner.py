@@ -185,6 +185,12 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
     if from_stage is not None and from_stage not in STAGE_NAMES:
         raise InputError(None, f"--from-stage must be one of {', '.join(STAGE_NAMES)}")
     stages = plan_stages(Path(dataset), out_dir, cfg, cfg_dir, use_dataset_tracks)
+    if Path(dataset).exists() and Path(dataset).is_dir():
+        data_root = Path(dataset).resolve()
+        out_abs = out_dir.resolve()
+        if out_abs == data_root or data_root in out_abs.parents and "mav0" in out_abs.relative_to(data_root).parts:
+            # the stages' outputs (tracks.csv, ...) would land among the recording's own files
+            raise InputError(out_dir, f"is inside the dataset {dataset}; write the results elsewhere")
     out_dir.mkdir(parents=True, exist_ok=True)
     forced = False
     result = RunResult(out_dir)

@@ -15,6 +15,7 @@ from vio_cli.data import Dataset
 from vio_cli.frontend.config import FrontendConfig
 from vio_cli.frontend.tracker import FrameReport, TrackingResult, debias_gyro, track_sequence
 from vio_cli.geometry.camera import CameraModel
+from vio_cli.io.atomic import dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.frontend_stats import stats_path_beside, write_frontend_stats
@@ -73,6 +74,9 @@ def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig,
     """Track DATASET's frames and write tracks.csv at out_path and frontend_stats.csv beside it; with
     debug_dir, every frame with its tracks drawn as PNGs there."""
     out_path = Path(out_path)
+    opened = open_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
+    refuse_writing_over_inputs([out_path, stats_path_beside(out_path)], dataset_files(opened))
+    dataset = opened
     warnings: list[str] = []
     drawer = None
     if debug_dir is not None:
