@@ -152,3 +152,45 @@ def test_a_plain_npy_where_the_npz_goes(sim_and_pre, tmp_path):
     res = _optimize(sim, npy, tmp_path / "out")
     _one_line_error(res, str(npy), "single array (.npy)")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("code", ["ENOSPC", "EROFS", "EACCES"])
+def test_os_errors_on_output_are_one_line(sim_and_pre, tmp_path, monkeypatch, code):
+    """A full disk (or a read-only, unwritable folder) while writing: one line naming the file, exit 2,
+    no temporary file left (simulated by making every write fail)."""
+    import errno
+    import os
+
+    from vio_cli.cli import main as cli_main
+
+    sim, _ = sim_and_pre
+    real_open = os.open
+
+    def failing_open(path, flags, *args, **kwargs):
+        if flags & (os.O_WRONLY | os.O_RDWR) and str(tmp_path) in str(path):
+            raise OSError(getattr(errno, code), os.strerror(getattr(errno, code)), str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", failing_open)
+    res = CliRunner().invoke(cli_main.cli, ["preintegrate", str(sim), "--rate", "4", "-o", str(tmp_path / "pre.npz")])
+    monkeypatch.setattr(os, "open", real_open)
+    assert res.exit_code == 2, res.output
+    lines = [l for l in res.output.splitlines() if l.strip()]
+    assert len(lines) == 1 and str(tmp_path) in lines[0] and "Traceback" not in res.output, res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_while_writing_is_one_line_and_leaves_nothing(sim_and_pre, tmp_path, monkeypatch):
+    import errno
+
+    sim, _ = sim_and_pre
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "pre.npz"))
+
+    monkeypatch.setattr(np, "savez_compressed", full)
+    res = CliRunner().invoke(cli, ["preintegrate", str(sim), "--rate", "4", "-o", str(tmp_path / "pre.npz")])
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "No space left on device" in lines[0] and "pre.npz" in lines[0], res.output
+    assert list(tmp_path.iterdir()) == []

@@ -9,6 +9,7 @@ Bad input (InputError) is printed as one line on stderr with exit code 2 (3 for 
 
 from __future__ import annotations
 
+import errno
 import importlib
 import pkgutil
 import signal
@@ -22,6 +23,10 @@ from vio_cli.io.errors import InputError
 # the order of the pipeline, for `vio --help`; commands not listed come after
 PIPELINE_ORDER = ["simulate", "import-imu", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run",
                   "report"]
+
+
+OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG,
+                 errno.ENAMETOOLONG, errno.EISDIR, errno.ENOTDIR, errno.EEXIST}
 
 
 class VioGroup(click.Group):
@@ -47,6 +52,15 @@ class VioGroup(click.Group):
             cmd = ctx.invoked_subcommand or ""
             click.echo(f"vio {cmd}: error: {exc}".replace("  ", " "), err=True)
             sys.exit(exc.exit_code)
+        except OSError as exc:
+            # a full disk, a read-only or unwritable folder, a name too long: one line naming the path
+            # (atomic_output has removed the temporary file; the earlier outputs are untouched)
+            if exc.errno not in OUTPUT_ERRNOS:
+                raise
+            cmd = ctx.invoked_subcommand or ""
+            where = f"{exc.filename}: " if exc.filename else ""
+            click.echo(f"vio {cmd}: error: {where}{exc.strerror or exc}".replace("\n", " "), err=True)
+            sys.exit(2)
 
 
 @click.group(cls=VioGroup, context_settings={"help_option_names": ["-h", "--help"]})
