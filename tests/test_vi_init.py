@@ -113,3 +113,29 @@ def test_pure_rotation_is_refused():
     ds, kt, pre = _simulated(preset="fast_rotation", duration=5.0)
     with pytest.raises(vi_init.NotExcited, match="no window"):
         _run(ds, kt, pre, VisualInertialInitConfig(min_parallax_px=40.0))
+
+
+def test_vio_optimize_from_a_moving_start_end_to_end(tmp_path):
+    """`vio optimize --init visual-inertial` on 15 s of the paper's circle, with IMU and pixel noise, moving
+    from its first instant: it waits until a window excites it, hands over a state close to the truth
+    (run.yaml records the errors against the ground truth) and the back end runs from there."""
+    import yaml
+    from click.testing import CliRunner
+
+    from vio_cli.cli.main import cli
+
+    run = CliRunner()
+    sim, pre, out = tmp_path / "sim", tmp_path / "pre.npz", tmp_path / "out"
+    for args in (["simulate", "-o", sim, "--seed", "0", "--duration", "15"],
+                 ["preintegrate", sim, "--keyframes", sim / "tracks.csv", "-o", pre],
+                 ["optimize", sim, "--preintegrated", pre, "--tracks", sim / "tracks.csv", "-o", out,
+                  "--init", "visual-inertial"]):
+        res = run.invoke(cli, [str(a) for a in args])
+        assert res.exit_code == 0, res.output
+    info = yaml.safe_load((out / "run.yaml").read_text())["initial_state"]
+    assert info["source"] == "visual-inertial" and info["start_keyframe"] > 0
+    err = info["errors_vs_groundtruth"]
+    assert err["gravity_direction_error_deg"] < 1.0
+    assert err["velocity_error_m_s"] < 0.1
+    assert abs(err["scale_error_percent"]) < 5.0
+    assert len((out / "trajectory.tum").read_text().splitlines()) > 10
