@@ -140,8 +140,8 @@ def dataset_files(dataset) -> list[Path]:
     for part in ("imu", "imu_sensor", "camera_frames", "camera_sensor", "groundtruth"):
         try:
             out.append(Path(dataset.file(part)))
-        except (KeyError, ValueError):
-            continue
+        except (KeyError, ValueError, InputError):  # not a file of this dataset (a bag's missing calibration:
+            continue  # the command says so itself, in its own order)
     return out
 
 
