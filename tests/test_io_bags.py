@@ -334,3 +334,22 @@ def test_run_on_bag_equals_run_on_converted_folder(bags, sample_results, tmp_pat
         ates[name] = json.loads((tmp_path / name / "evaluation" / "metrics.json").read_text())["ate_trans_rmse_m"]
     assert ates["bag"] == pytest.approx(ates["folder"], rel=1e-9, abs=0)
     assert (tmp_path / "bag" / "tracks.csv").read_text() == (sample_results / "tracks.csv").read_text()
+
+
+def test_bag_options_on_the_commands_that_read_a_bag(tmp_path):
+    """--image-topic / --imu-topic / --calibration / --clock on vio preintegrate, track and run: what `vio convert`
+    takes, for reading a bag directly; a EuRoC folder takes none (one line)."""
+    rng = np.random.default_rng(2)
+    images = [rng.integers(0, 255, (24, 32), dtype=np.uint8) for _ in range(4)]
+    calib = _sensor_files(tmp_path, 32, 24)
+    options = ["--calibration", calib[0], "--calibration", calib[1]]
+    two = _small_dataset_bag(tmp_path / "two.mcap", "mcap", images, image_topics=("/cam0/image_raw", "/cam1/image_raw"))
+    _one_line_error(_vio("preintegrate", two, "--rate", "20", "-o", tmp_path / "a.npz", *options),
+                    "2 candidate image topics", "--image-topic")
+    res = _vio("preintegrate", two, "--rate", "20", "-o", tmp_path / "a.npz", "--image-topic", "/cam1/image_raw",
+               *options)
+    assert res.exit_code == 0, res.output
+    assert np.load(tmp_path / "a.npz")["dt"].size >= 3
+    for command in (["track", SAMPLE, "-o", tmp_path / "t.csv"], ["run", SAMPLE, "-o", tmp_path / "r"]):
+        _one_line_error(_vio(*command, "--imu-topic", "/imu0"), "--imu-topic applies to a ROS bag")
+    assert not (tmp_path / "r").exists()

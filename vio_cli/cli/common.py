@@ -32,3 +32,49 @@ config_option = click.option("--config", "config_path", type=click.Path(dir_okay
                              help="YAML config (defaults: the built-in values, as spelled out in configs/).")
 set_option = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
                           help="Override a config key (dotted), e.g. --set noise.gyro_noise_density=2e-4. Repeatable.")
+
+
+def bag_source_options(func):
+    """--imu-topic, --image-topic, --groundtruth-topic, --calibration, --clock: how to read a ROS bag given as
+    DATASET (vio_cli.io.bag.BagDataset); the command receives them as one `source` dict (only what was set)."""
+    options = [
+        click.option("--imu-topic", default=None, help="Bag: the sensor_msgs/Imu topic (default: the bag's only one)."),
+        click.option("--image-topic", default=None,
+                     help="Bag: the sensor_msgs/Image or CompressedImage topic (default: the bag's only one, or "
+                          "the camchain's rostopic)."),
+        click.option("--groundtruth-topic", default=None,
+                     help="Bag: the PoseStamped, TransformStamped or Odometry topic of the ground truth "
+                          "(default: the bag's only one)."),
+        click.option("--calibration", multiple=True, type=click.Path(dir_okay=False),
+                     help="Bag: Kalibr camchain / imu YAML or EuRoC cam0 / imu0 sensor.yaml. Repeatable (default: "
+                          "Kalibr's <bag>-camchain-imucam.yaml and <bag>-imu.yaml beside the bag)."),
+        click.option("--clock", type=click.Choice(["header", "receive"]), default=None,
+                     help="Bag: message times from the header stamps (default) or the bag's receive times."),
+    ]
+
+    def wrapper(*args, imu_topic, image_topic, groundtruth_topic, calibration, clock, **kwargs):
+        source = {k: v for k, v in (("imu_topic", imu_topic), ("image_topic", image_topic),
+                                    ("groundtruth_topic", groundtruth_topic),
+                                    ("calibration", tuple(calibration) or None), ("clock", clock)) if v}
+        return func(*args, source=source, **kwargs)
+
+    import functools
+
+    wrapped = functools.wraps(func)(wrapper)
+    for option in reversed(options):
+        wrapped = option(wrapped)
+    return wrapped
+
+
+def open_source(dataset: str, source: dict):
+    """DATASET as the stages take it: its path, or with bag options given, the bag opened with them (a
+    EuRoC folder takes none: one line saying so)."""
+    if not source:
+        return dataset
+    from vio_cli.io.bag import is_bag
+    from vio_cli.io.dataset import open_dataset
+    from vio_cli.io.errors import InputError
+
+    if not is_bag(dataset):
+        raise InputError(dataset, f"--{next(iter(source)).replace('_', '-')} applies to a ROS bag; this is a folder")
+    return open_dataset(dataset, **source)

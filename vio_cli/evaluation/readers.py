@@ -81,15 +81,21 @@ def load_estimate(path: str | Path, label: str | None = None) -> Estimate:
                     covariance_poses=poses, timing=timing, notes=notes)
 
 
-def load_groundtruth(path: str | Path) -> GroundTruthTrajectory:
-    """Ground truth from a EuRoC ASL folder, a EuRoC ground-truth CSV, or a TUM file."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, "ground truth not found")
+def load_groundtruth(path) -> GroundTruthTrajectory:
+    """Ground truth from a EuRoC ASL folder, a ROS bag, a EuRoC ground-truth CSV, or a TUM file (or an
+    already opened Dataset)."""
     states = None
     notes: tuple[str, ...] = ()
-    if path.is_dir() or path.suffix in (".bag", ".mcap"):  # a dataset: an ASL folder or a ROS bag
-        dataset = open_dataset(path)
+    dataset = None
+    if not isinstance(path, (str, Path)):
+        dataset = path
+    else:
+        path = Path(path)
+        if not path.exists():
+            raise InputError(path, "ground truth not found")
+        if path.is_dir() or path.suffix in (".bag", ".mcap"):  # a dataset: an ASL folder or a ROS bag
+            dataset = open_dataset(path)
+    if dataset is not None:
         source = dataset.file("groundtruth")
         if not dataset.has_groundtruth():
             raise InputError(source, "file not found (the dataset has no ground truth)")

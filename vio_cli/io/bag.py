@@ -171,6 +171,9 @@ class BagDataset:
             self.groundtruth_topic, self._groundtruth_problem = None, err
         self._parts: dict = {}
 
+    def __str__(self) -> str:  # where messages and run.yaml name it: the bag's path
+        return str(self.root)
+
     def __repr__(self) -> str:
         return f"BagDataset({str(self.root)!r})"
 

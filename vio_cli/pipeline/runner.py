@@ -77,16 +77,25 @@ def _config_file(cfg_dir: Path | None, name: str | None) -> Path | None:
 
 
 def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path | None,
-                use_dataset_tracks: bool = False) -> list[PlannedStage]:
+                use_dataset_tracks: bool = False, source_options: dict | None = None) -> list[PlannedStage]:
     """The stages to chain, with their inputs, outputs and parameters (evaluate only with ground truth).
-    Each stage's config file is read and validated here, before anything runs."""
+    Each stage's config file is read and validated here, before anything runs. `source_options` (a bag's
+    topics, calibration files, clock: vio_cli.io.bag.BagDataset) open the dataset once for every stage,
+    and are part of each stage's parameters (a changed topic re-runs the stages)."""
     from vio_cli.backend.config import OptimizeConfig
     from vio_cli.evaluation.config import EvaluateConfig
     from vio_cli.frontend.config import FrontendConfig
     from vio_cli.imu.config import ImuConfig
 
     dataset, out_dir = Path(dataset), Path(out_dir)
-    ds = open_dataset(dataset)
+    if source_options:
+        from vio_cli.io.bag import is_bag
+
+        if not is_bag(dataset):
+            option = next(iter(source_options)).replace("_", "-")
+            raise InputError(dataset, f"--{option} applies to a ROS bag; this is a folder")
+    ds = open_dataset(dataset, **(source_options or {}))
+    source = ds if source_options else dataset  # what the stages open
     has_gt = ds.has_groundtruth()
     stages: list[PlannedStage] = []
 
@@ -95,6 +104,8 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         inputs = tuple(ds.file(part) for part in dataset_parts(spec, **options)) + reads + \
             ((config_path,) if config_path is not None else ())
         params = {"dataset": str(dataset), "config": None if config_path is None else str(config_path), **params}
+        if source_options:
+            params["source"] = {k: list(v) if isinstance(v, tuple) else v for k, v in source_options.items()}
         stages.append(PlannedStage(spec, inputs, tuple(out_dir / name for name in spec.writes), params, run))
 
     if use_dataset_tracks:
@@ -108,7 +119,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
         def track(hooks):
             from vio_cli.pipeline.track import run_track
-            return run_track(dataset, tracks, frontend_cfg, hooks=hooks)
+            return run_track(source, tracks, frontend_cfg, hooks=hooks)
 
         plan(TRACK, path, {}, track, tracks)
 
@@ -122,7 +133,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
     def preintegrate(hooks):
         from vio_cli.pipeline.preintegrate import KeyframeSchedule, run_preintegrate
-        return run_preintegrate(dataset, pre, imu_cfg, KeyframeSchedule(file=tracks),
+        return run_preintegrate(source, pre, imu_cfg, KeyframeSchedule(file=tracks),
                                 bias_from_groundtruth=bias_from_gt, hooks=hooks)
 
     plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, preintegrate, tracks,
@@ -134,7 +145,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
     def optimize(hooks):
         from vio_cli.pipeline.optimize import run_optimize
-        return run_optimize(dataset, pre, tracks, out_dir, opt_cfg, hooks=hooks)
+        return run_optimize(source, pre, tracks, out_dir, opt_cfg, hooks=hooks)
 
     plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, optimize, tracks,
          init=init, imu_factor=opt_cfg.imu_factor)
@@ -146,7 +157,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
         def evaluate(hooks):
             from vio_cli.pipeline.evaluate import run_evaluate
-            return run_evaluate([out_dir], dataset, evaluation, eval_cfg)
+            return run_evaluate([out_dir], source, evaluation, eval_cfg)
 
         plan(EVALUATE, path, {"estimate": str(out_dir), "out": str(evaluation), "align": cfg.align}, evaluate, tracks)
     return stages
@@ -178,13 +189,13 @@ def run_stage(stage: PlannedStage, hooks: Hooks) -> object:
 def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path | None,
                  execute: Callable[[PlannedStage, Hooks], object] = run_stage, from_stage: str | None = None,
                  use_dataset_tracks: bool = False, hooks: Hooks = SILENT,
-                 announce: Callable[[str], None] = lambda s: None) -> RunResult:
+                 announce: Callable[[str], None] = lambda s: None, source_options: dict | None = None) -> RunResult:
     """Run the stale stages in order; `execute(stage, hooks)` runs one (the library call by default)
     and returns its summary."""
     out_dir = Path(out_dir)
     if from_stage is not None and from_stage not in STAGE_NAMES:
         raise InputError(None, f"--from-stage must be one of {', '.join(STAGE_NAMES)}")
-    stages = plan_stages(Path(dataset), out_dir, cfg, cfg_dir, use_dataset_tracks)
+    stages = plan_stages(Path(dataset), out_dir, cfg, cfg_dir, use_dataset_tracks, source_options)
     if Path(dataset).exists() and Path(dataset).is_dir():
         data_root = Path(dataset).resolve()
         out_abs = out_dir.resolve()

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, parse_vector3, set_option
+from vio_cli.cli.common import bag_source_options, config_option, console, open_source, parse_vector3, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.imu.config import ImuConfig
@@ -47,8 +47,9 @@ def intervals_table(pre):
 @click.option("--summary", is_flag=True, help="Print a table of the intervals (dt, rotation, |dv|, |dp|).")
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="Output .npz (format vio-preintegrated/1).")
+@bag_source_options
 def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_groundtruth, config_path, overrides,
-            summary, out_path):
+            summary, out_path, source):
     """Preintegrate DATASET's IMU between consecutive keyframes (Forster et al. 2017).
 
     Writes dR, dv, dp, their 9x9 covariance [dphi, dv, dp] and the bias Jacobians per interval.
@@ -67,7 +68,7 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
     cfg = load_config(ImuConfig, config_path, overrides)
     schedule = KeyframeSchedule(file=None if keyframes_path is None else Path(keyframes_path), rate_hz=rate_hz)
     with ProgressBars(console) as bars:
-        run = run_preintegrate(dataset, out_path, cfg, schedule, bias_gyro=bg, bias_acc=ba,
+        run = run_preintegrate(open_source(dataset, source), out_path, cfg, schedule, bias_gyro=bg, bias_acc=ba,
                                bias_from_groundtruth=bias_from_groundtruth, hooks=bars.hooks)
     if summary:
         console.print(intervals_table(run.preintegrated))

@@ -8,7 +8,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from vio_cli.cli.common import console, set_option
+from vio_cli.cli.common import bag_source_options, console, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.pipeline.config import PipelineConfig
@@ -25,7 +25,8 @@ from vio_cli.pipeline.graph import STAGE_NAMES
               help="Re-run this stage and all after it, even if up to date.")
 @click.option("--tracks", "use_dataset_tracks", is_flag=True,
               help="Use the dataset's own tracks.csv (a simulated one) and skip the front end.")
-def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tracks):
+@bag_source_options
+def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tracks, source):
     """Run the whole pipeline on DATASET (a EuRoC ASL folder or a ROS bag), writing every stage's files into OUT.
 
     Evaluation runs only where the dataset has ground truth. A second run with nothing
@@ -42,7 +43,8 @@ def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tr
             console.print(message, soft_wrap=True, highlight=False)
 
         result = run_pipeline(Path(dataset), Path(out_dir), cfg, cfg_dir, from_stage=from_stage,
-                              use_dataset_tracks=use_dataset_tracks, hooks=bars.hooks, announce=announce)
+                              use_dataset_tracks=use_dataset_tracks, hooks=bars.hooks, announce=announce,
+                              source_options=source)
     table = Table(title=f"vio run: {dataset} -> {out_dir}")
     for name in ("stage", "status", "why"):
         table.add_column(name)

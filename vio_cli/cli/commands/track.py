@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import choices, config_option, console, set_option
+from vio_cli.cli.common import bag_source_options, choices, config_option, console, open_source, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig, ImageConfig
@@ -21,7 +21,8 @@ from vio_cli.frontend.config import FrontendConfig, ImageConfig
 @click.option("--on-bad-image", type=click.Choice(choices(ImageConfig, "on_bad_image")), default=None,
               help="A missing or unreadable image: stop with an error, or skip it with a warning "
                    "(default: image.on_bad_image of the config, 'stop').")
-def command(dataset, out_path, config_path, overrides, debug_dir, on_bad_image):
+@bag_source_options
+def command(dataset, out_path, config_path, overrides, debug_dir, on_bad_image, source):
     """Track features through DATASET's cam0 images with the imu0 gyro; write keyframe observations.
 
     Output tracks.csv: header timestamp_ns,feature_id,u,v -- undistorted pixels of cam0, keyframe
@@ -33,5 +34,5 @@ def command(dataset, out_path, config_path, overrides, debug_dir, on_bad_image):
     overrides = tuple(overrides) + ((f"image.on_bad_image={on_bad_image}",) if on_bad_image else ())
     cfg = load_config(FrontendConfig, config_path, overrides)
     with ProgressBars(console) as bars:
-        run = run_track(dataset, out_path, cfg, debug_dir=debug_dir, hooks=bars.hooks)
+        run = run_track(open_source(dataset, source), out_path, cfg, debug_dir=debug_dir, hooks=bars.hooks)
     console.print(f"vio track: {run.describe()}", soft_wrap=True, highlight=False)
