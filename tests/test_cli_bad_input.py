@@ -194,3 +194,23 @@ def test_a_full_disk_while_writing_is_one_line_and_leaves_nothing(sim_and_pre, t
     lines = [line for line in res.output.splitlines() if line.strip()]
     assert len(lines) == 1 and "No space left on device" in lines[0] and "pre.npz" in lines[0], res.output
     assert list(tmp_path.iterdir()) == []
+
+
+def test_impossible_numbers_are_refused_with_their_range(sim_and_pre, tmp_path):
+    sim, _ = sim_and_pre
+    config = tmp_path / "imu.yaml"
+    config.write_text("noise:\n  gyro_noise_density: 1.0e+300\n")
+    for extra in (["--set", "noise.gyro_noise_density=1e300"], ["--config", str(config)],
+                  ["--set", "gravity=1e9"]):
+        res = CliRunner().invoke(cli, ["preintegrate", str(sim), "--rate", "4", "-o", str(tmp_path / "p.npz"), *extra])
+        _one_line_error(res, "must be in (0, ")
+    assert not (tmp_path / "p.npz").exists()
+
+
+def test_segments_with_a_length_left_out(sim_and_pre, tmp_path):
+    sim, pre = sim_and_pre
+    res = _optimize(sim, pre, tmp_path / "o")
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(cli, ["evaluate", str(tmp_path / "o"), str(sim), "-o", str(tmp_path / "e"),
+                                   "--segments", "1,,2"])
+    assert res.exit_code == 2 and "a length is missing" in res.output and not (tmp_path / "e").exists()

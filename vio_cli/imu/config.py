@@ -19,8 +19,13 @@ class NoiseOverrides:
 
     def validate(self) -> None:
         for k, v in self.__dict__.items():
-            if v is not None and not v > 0:
-                raise ValueError(k, f"must be a positive number, got {v}")
+            if v is not None and not 0 < v <= MAX_NOISE:
+                raise ValueError(k, f"must be in (0, {MAX_NOISE:g}] (continuous-time density, SI units), got {v}")
+
+
+# the noise densities of real IMUs are 1e-5 .. 1e-1 (rad/s or m/s^2 per sqrt(Hz)); far above, the noise
+# swamps every signal and the covariance propagation overflows
+MAX_NOISE = 100.0
 
 
 @dataclass(frozen=True)
@@ -32,8 +37,8 @@ class ImuConfig:
     gravity: float = 9.81
 
     def validate(self) -> None:
-        if not self.gravity > 0:
-            raise ValueError("gravity", f"must be positive, got {self.gravity}")
+        if not 0 < self.gravity <= 100:
+            raise ValueError("gravity", f"must be in (0, 100] m/s^2, got {self.gravity}")
 
     def resolve(self, sensor: ImuSensor) -> ImuNoise:
         base = ImuNoise.from_sensor(sensor)

@@ -14,8 +14,11 @@ from vio_cli.evaluation.config import EvaluateConfig
 def _segments(value: str | None) -> list[str]:
     if value is None:
         return []
+    parts = [x.strip() for x in value.split(",")]
+    if any(not x for x in parts):  # "1,,2" or a trailing comma: a length left out, not a list of two
+        raise click.BadParameter(f"a length is missing in {value!r}, e.g. 10,40,90", param_hint="--segments")
     try:
-        lengths = [float(x) for x in value.split(",") if x.strip()]
+        lengths = [float(x) for x in parts]
     except ValueError:
         raise click.BadParameter(f"expected comma-separated lengths in metres, got {value!r}",
                                  param_hint="--segments") from None
