@@ -27,9 +27,10 @@ from dataclasses import replace
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.initialisation import groundtruth_state, initialisation_errors, visual_inertial_state
+from vio_cli.backend.initialisation import groundtruth_state, initialisation_errors
 from vio_cli.backend.optimize import optimize
 from vio_cli.backend.problem import BackendProblem, keyframe_range, keyframe_times
+from vio_cli.backend.vi_initial_state import visual_inertial_state
 from vio_cli.data import interpolate_groundtruth
 from vio_cli.evaluation.alignment import posyaw_alignment
 from vio_cli.imu.noise import ImuNoise
