@@ -114,14 +114,10 @@ def compressed_extension(data: bytes | np.ndarray) -> str:
 
 
 def _decode_gray(data: np.ndarray) -> np.ndarray | None:
-    import cv2  # OpenCV only where images are decoded (vio evaluate and preintegrate open bags without it)
+    # io.images imports OpenCV: only where images are decoded (vio evaluate and preintegrate open bags without it)
+    from vio_cli.io.images import decode_gray
 
-    level = cv2.utils.logging.getLogLevel()
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
-    try:
-        return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
-    finally:
-        cv2.utils.logging.setLogLevel(level)
+    return decode_gray(data)
 
 
 def frontend_gray(pixels: np.ndarray) -> np.ndarray:

@@ -76,11 +76,16 @@ def decode_image(path: Path) -> np.ndarray | None:
         return None
     if raw.size == 0:
         return None
+    return decode_gray(raw)
+
+
+def decode_gray(data: np.ndarray) -> np.ndarray | None:
+    """Encoded image bytes (PNG, JPEG, ...) as 8-bit grayscale, or None if they do not decode."""
     # libpng reports a broken file on stderr by itself; we report it (once, naming the file) instead
     level = cv2.utils.logging.getLogLevel()
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
-        return cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE)
+        return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
     finally:
         cv2.utils.logging.setLogLevel(level)
 
