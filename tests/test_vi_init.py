@@ -24,7 +24,11 @@ def _simulated(preset="circle", duration=4.0, noise=False):
     cfg = replace(cfg, trajectory=replace(cfg.trajectory, preset=preset, max_duration_s=duration),
                   imu=replace(cfg.imu, white_noise=noise, bias_random_walk=noise),
                   camera=replace(cfg.camera, pixel_noise=noise))
-    ds = simulate_dataset(cfg, 0)
+    return _preintegrated(simulate_dataset(cfg, 0))
+
+
+def _preintegrated(ds):
+    """(the dataset, its keyframe times, the zero-bias intervals between them)."""
     kt = ds.keyframe_t_ns
     pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], np.zeros(3), np.zeros(3),
                                  ImuNoise.from_sensor(ds.imu_sensor), G)
@@ -96,11 +100,7 @@ def _simulated_no_acc_bias(cfg):
     cfg = replace(cfg, trajectory=replace(cfg.trajectory, max_duration_s=4.0),
                   imu=replace(cfg.imu, white_noise=False, bias_random_walk=False, initial_acc_bias=(0.0, 0.0, 0.0)),
                   camera=replace(cfg.camera, pixel_noise=False))
-    ds = simulate_dataset(cfg, 0)
-    kt = ds.keyframe_t_ns
-    pre = preintegrate_intervals(ds.imu, kt[:-1], kt[1:], np.zeros(3), np.zeros(3),
-                                 ImuNoise.from_sensor(ds.imu_sensor), G)
-    return ds, kt, pre
+    return _preintegrated(simulate_dataset(cfg, 0))
 
 
 def test_too_short_is_refused():
