@@ -201,6 +201,7 @@ class FeatureTracker:
         self.static_ids: set[int] = set()  # tracks found static in the image: none of their rows is output
         self._hanning: np.ndarray | None = None
         self.recent_sharpness: list[float] = []  # of the last processed frames (blur detection)
+        self._reject_ms = 0.0  # RANSAC time of the frame being processed
         self.gyro_check: list[float] = []  # fraction of the rotation the gyro explains, last turning frames
         self.gyro_rejected: str | None = None  # why the gyro is not used any more
         self.next_id = 0
@@ -274,14 +275,19 @@ class FeatureTracker:
 
     def _reject(self, uv_prev: np.ndarray, uv_cur: np.ndarray, R_prev_cur: np.ndarray | None,
                 threshold_px: float) -> np.ndarray:
+        """Inlier mask of an epipolar RANSAC between two views (its time adds to the frame's reject_ms)."""
         oc = self.config.outliers
         if oc.method == "none" or len(uv_cur) == 0:
             return np.ones(len(uv_cur), dtype=bool)
+        t0 = time.perf_counter()
         if oc.method == "two-point" and R_prev_cur is not None:
             focal = 0.5 * (self.camera.K[0, 0] + self.camera.K[1, 1])
-            return two_point_ransac(self.camera.bearings(uv_prev), self.camera.bearings(uv_cur), R_prev_cur,
-                                    focal, oc, self.rng, threshold_px)
-        return five_point_ransac(uv_prev, uv_cur, self.camera.K, oc, threshold_px)
+            inlier = two_point_ransac(self.camera.bearings(uv_prev), self.camera.bearings(uv_cur), R_prev_cur,
+                                      focal, oc, self.rng, threshold_px)
+        else:
+            inlier = five_point_ransac(uv_prev, uv_cur, self.camera.K, oc, threshold_px)
+        self._reject_ms += (time.perf_counter() - t0) * 1e3
+        return inlier
 
     def _follow(self, tracks: LiveTracks, template: np.ndarray, image: np.ndarray, R: np.ndarray | None,
                 dt_s: float) -> tuple[LiveTracks, LiveTracks, int, np.ndarray]:
@@ -498,10 +504,12 @@ class FeatureTracker:
         image = self.preprocess(image)
         tc = self.config.tracking
         tracked = rejected = 0
+        self._reject_ms = 0.0
         t0 = time.perf_counter()
         if self.prev_image is not None:
             tracked, rejected = self._track_frame(t_ns, image, R_prev_cur)
         t1 = time.perf_counter()
+        reject_while_tracking = self._reject_ms
         is_keyframe = self._is_keyframe(t_ns)
         if is_keyframe and self.kf_image is not None:
             # the back end sees keyframe observations only: anchor them to the last keyframe, and hold
@@ -549,8 +557,9 @@ class FeatureTracker:
         if n_new:
             is_new[-n_new:] = True
         return FrameReport(t_ns=t_ns, tracked=tracked, new=n_new, rejected=rejected, is_keyframe=is_keyframe,
-                           time_ms=(t_end - t_start) * 1e3, detect_ms=(t3 - t2) * 1e3, track_ms=(t1 - t0) * 1e3,
-                           reject_ms=0.0, keyframe_ms=(t2 - t1) * 1e3, image=image,
+                           time_ms=(t_end - t_start) * 1e3, detect_ms=(t3 - t2) * 1e3,
+                           track_ms=(t1 - t0) * 1e3 - reject_while_tracking, reject_ms=self._reject_ms,
+                           keyframe_ms=(t2 - t1) * 1e3 - (self._reject_ms - reject_while_tracking), image=image,
                            raw_uv=self._to_full(live.pts), feature_id=live.ids.copy(),
                            undistorted_uv=live.uv.copy(), is_new=is_new)
 
