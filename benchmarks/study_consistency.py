@@ -16,41 +16,34 @@ Run: python benchmarks/study_consistency.py [--runs 50] [--duration 60]
 from __future__ import annotations
 
 import argparse
+import io
 import time
 
 import numpy as np
 
-from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.optimize import optimize
-from vio_cli.config import load_config
-from vio_cli.data import interpolate_groundtruth
-from vio_cli.evaluation.nees import BLOCKS, acceptance_band, average_nees, dof, nees, pose_errors
-from vio_cli.simulation.config import SimulationConfig
-from vio_cli.simulation.dataset import simulate_dataset
-from vio_cli.studies.simulated_backend import problem_from_simulation
+from vio_cli.evaluation.nees import BLOCKS
+from vio_cli.studies.consistency import SKIP_KEYFRAMES, nees_run, summarise
 
 COMMAND = "python benchmarks/study_consistency.py"
 
 
-def run_nees(seed: int, sim: SimulationConfig, cfg: OptimizeConfig) -> tuple[dict, dict]:
-    """(real-time NEES, smoothed NEES) per keyframe of one run, each {block: (N,)}."""
-    ds = simulate_dataset(sim, seed)
-    res = optimize(problem_from_simulation(ds), cfg)
-    gt = interpolate_groundtruth(ds.groundtruth, res.t_ns)
-    newest = nees(pose_errors(res.R_newest, res.p_newest, gt.R, gt.p), res.pose_cov_newest)
-    smoothed = nees(pose_errors(res.R, res.p, gt.R, gt.p), res.pose_cov)
-    return newest, smoothed
+def run_nees(seed: int, duration: float | None, overrides: tuple[str, ...]) -> tuple[dict, dict]:
+    """(real-time NEES, smoothed NEES) per keyframe of one run, each {block: (N,)}: the run of
+    `vio paper fig9` (vio_cli.studies.consistency.nees_run), with any optimize config."""
+    with np.load(io.BytesIO(nees_run(seed, duration, overrides))) as f:
+        return ({b: f[f"newest_{b}"] for b in BLOCKS}, {b: f[f"smoothed_{b}"] for b in BLOCKS})
 
 
 def report(name: str, runs: list[dict]) -> None:
-    avg = average_nees(runs)
-    print(f"\n{name}: average NEES over {len(runs)} runs (eq. 58), keyframes 10..end")
+    n = min(len(r["pose"]) for r in runs)
+    stats = summarise([{b: r[b][:n] for b in BLOCKS} for r in runs])
+    print(f"\n{name}: average NEES over {len(runs)} runs (eq. 58), keyframes {SKIP_KEYFRAMES}..end")
     print(f"{'block':10s} {'band':>14s} {'median':>8s} {'mean':>8s} {'in band':>8s} {'above':>8s} {'below':>8s}")
     for block in BLOCKS:
-        lo, hi = acceptance_band(dof(block), len(runs))
-        x = avg[block][10:]  # the first keyframes sit at the prior (errors ~0 by construction)
-        print(f"{block:10s} [{lo:5.2f}, {hi:5.2f}] {np.median(x):8.2f} {np.mean(x):8.2f} "
-              f"{np.mean((x >= lo) & (x <= hi)):8.0%} {np.mean(x > hi):8.0%} {np.mean(x < lo):8.0%}")
+        st = stats[block]
+        lo, hi = st["band"]
+        print(f"{block:10s} [{lo:5.2f}, {hi:5.2f}] {st['median']:8.2f} {st['mean']:8.2f} "
+              f"{st['in_band']:8.0%} {st['above']:8.0%} {st['below']:8.0%}")
 
 
 def main() -> None:
@@ -59,20 +52,17 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="cut each run to this many seconds")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="optimize config KEY=VALUE")
     args = ap.parse_args()
-    sim = load_config(SimulationConfig, None,
-                      [f"trajectory.max_duration_s={args.duration}"] if args.duration else [])
-    cfg = load_config(OptimizeConfig, None, args.overrides)
     t0 = time.perf_counter()
     newest, smoothed = [], []
     for seed in range(args.runs):
-        a, b = run_nees(seed, sim, cfg)
+        a, b = run_nees(seed, args.duration, tuple(args.overrides))
         newest.append(a)
         smoothed.append(b)
-        print(f"seed {seed:3d}: mean pose NEES real-time {np.mean(a['pose'][10:]):6.2f}, "
-              f"smoothed {np.mean(b['pose'][10:]):6.2f}", flush=True)
+        print(f"seed {seed:3d}: mean pose NEES real-time {np.mean(a['pose'][SKIP_KEYFRAMES:]):6.2f}, "
+              f"smoothed {np.mean(b['pose'][SKIP_KEYFRAMES:]):6.2f}", flush=True)
     report("real-time estimate (covariance.csv, trajectory_newest.tum)", newest)
     report("smoothed estimate (covariance_smoothed.csv, trajectory.tum)", smoothed)
-    print(f"\n{args.runs} runs in {time.perf_counter() - t0:.0f} s")
+    print(f"\n{args.runs} runs in {time.perf_counter() - t0:.0f} s (in parallel: vio paper fig9 --runs N)")
     print(f"run: {COMMAND} --runs {args.runs}" + (f" --duration {args.duration}" if args.duration else ""))
 
 
