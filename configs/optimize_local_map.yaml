@@ -6,8 +6,8 @@
 # rejoins its vision factor instead of starting a new one, so each lap is tied to the previous
 # one; a factor keeps the views of the last 50 keyframes only, and a landmark whose factor still
 # holds older views starts a new one, so each update re-eliminates at most one span of states
-# (vio_cli.backend.smoother). Paper scenario, seeds 0-4: see README (benchmarks/study_accuracy.py
-# --local-map, benchmarks/bench_optimize.py).
+# (vio_cli.backend.smoother). Paper scenario, seeds 0-4: see README (`vio paper fig7 --runs 5 --config
+# configs/optimize_local_map.yaml`, benchmarks/bench_optimize.py).
 vision:
   max_track_gap: 0       # never split a landmark's observations on a gap ...
   max_track_span: 50     # ... but keep only those of the last 50 keyframes in its factor

@@ -1,7 +1,7 @@
 """`optimize` on the paper's simulated scenario (vio simulate's library API, short runs): accuracy
 of iSAM2 and batch LM, --imu-factor gtsam vs ours, outliers, a feature gap, numerical failures.
 
-The full 120 m study (seeds 0-4) is benchmarks/study_accuracy.py; the bounds here are set from
+The full 120 m study (seeds 0-4) is `vio paper fig7 --runs 5`; the bounds here are set from
 measured values on 30 s runs (see each test)."""
 
 from __future__ import annotations

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -112,3 +114,43 @@ def test_monte_carlo_figures_quick(figure, tmp_path):
         true, final = table[:, 1::2], table[:, 2::2]
         assert np.median(np.abs(final[:, :3] - true[:, :3])) < 0.5 * np.abs(true[:, :3]).max()
         assert np.median(np.abs(final[:, 3:] - true[:, 3:])) < 0.5 * np.abs(true[:, 3:]).max()
+
+
+def test_optimize_overrides_reach_the_back_end_figures(tmp_path):
+    """--set changes fig10's back end: a new item (its digest covers the overrides), and the summary
+    says which config ran."""
+    base, changed = tmp_path / "base", tmp_path / "changed"
+    for out, extra in ((base, []), (changed, ["--set", "isam2.relinearize_threshold.position=0.02"])):
+        res = CliRunner().invoke(cli, ["paper", "fig10", "-o", str(out), "--quick", "--workers", "1", *extra])
+        assert res.exit_code == 0, res.output
+    assert "iSAM2 defaults" in (base / "summary.md").read_text()
+    assert "isam2.relinearize_threshold.position=0.02" in (changed / "summary.md").read_text()
+    assert {p.name for p in (base / "items").iterdir()} != {p.name for p in (changed / "items").iterdir()}
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["fig9", "--set", "isam2.no_such_key=1"], "no_such_key"),
+    (["fig9", "--set", "vision.sigma_px=.inf"], "sigma_px"),
+    (["fig12", "--set", "isam2.relinearize_threshold.position=0.02"], "does not run the back end"),
+])
+def test_bad_optimize_overrides_are_refused_before_any_run(argv, problem, tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli, ["paper", argv[0], "-o", str(out), "--quick", *argv[1:]])
+    assert res.exit_code == 2
+    assert problem in res.output and len(res.output.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_optimize_config_file_is_carried_as_overrides(tmp_path):
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.config import file_as_overrides, load_config
+
+    local_map = Path(__file__).resolve().parents[1] / "configs" / "optimize_local_map.yaml"
+    overrides = file_as_overrides(OptimizeConfig, local_map)
+    assert "vision.max_track_span=50" in overrides and 'isam2.factorization="CHOLESKY"' in overrides
+    assert load_config(OptimizeConfig, None, overrides) == load_config(OptimizeConfig, local_map)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("vision:\n  sigma_px: -1\n")
+    res = CliRunner().invoke(cli, ["paper", "fig7", "-o", str(tmp_path / "out"), "--quick", "--config", str(bad)])
+    assert res.exit_code == 2 and str(bad) in res.output and "sigma_px" in res.output
+    assert not (tmp_path / "out").exists()

@@ -9,6 +9,7 @@ Command-line overrides use the same dotted keys: ``--set noise.gyro_noise_densit
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 import typing
@@ -146,6 +147,23 @@ def parse_override(item: str) -> tuple[str, Any]:
     except yaml.YAMLError:
         value = raw
     return key.strip(), value
+
+
+def file_as_overrides(cls: type, path: str | Path) -> tuple[str, ...]:
+    """The keys a YAML config file sets, as ``KEY=VALUE`` overrides (values in JSON, which YAML reads
+    back as they were), after validating the file like load_config: for callers that carry a config
+    as data (a sweep item's arguments, whose digest must change when the file does)."""
+    path = Path(path)
+    doc = parse_yaml_mapping(read_input_text(path, "config file", ConfigError), path, ConfigError)
+    _build(cls, merge_dicts(to_dict(cls()), doc), str(path))
+
+    def flatten(d: dict, prefix: str) -> list[str]:
+        out = []
+        for k, v in d.items():
+            out += flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}={json.dumps(v)}"]
+        return out
+
+    return tuple(flatten(doc, ""))
 
 
 def merge_dicts(base: dict, extra: dict) -> dict:

@@ -26,7 +26,7 @@ def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[st
     from vio_cli.geometry import so3
     from vio_cli.simulation.config import SimulationConfig
     from vio_cli.simulation.dataset import simulate_dataset
-    from vio_cli.studies.simulated_backend import problem_from_simulation
+    from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
 
     sim = load_config(SimulationConfig, None, [f"trajectory.max_duration_s={duration_s}"] if duration_s else [])
     ds = simulate_dataset(sim, seed)
@@ -38,6 +38,9 @@ def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[st
         arrays[f"{solver}_t_ns"] = res.t_ns
         arrays[f"{solver}_position_m"] = np.linalg.norm(res.p - gt.p, axis=1)
         arrays[f"{solver}_rotation_deg"] = np.degrees(np.linalg.norm(so3.log(np.swapaxes(gt.R, 1, 2) @ res.R), axis=1))
+        # the final trajectory's ATE after a position + yaw alignment (what `vio evaluate` reports), as
+        # a share of the distance travelled: one number per run
+        arrays[f"{solver}_ate_percent"] = np.array(accuracy(res, ds)["trans_rmse_percent"])
         if solver == "isam2":
             arrays["newest_error"] = pose_errors(res.R_newest, res.p_newest, gt.R, gt.p)
             arrays["newest_sigma"] = np.sqrt(np.maximum(np.diagonal(res.pose_cov_newest, axis1=1, axis2=2), 0.0))
@@ -48,13 +51,14 @@ def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[st
 
 
 def load_errors(paths) -> dict[str, np.ndarray]:
-    """The runs' arrays stacked (runs, keyframes, ...), cut to the shortest run."""
+    """The runs' arrays stacked (runs, keyframes, ...), cut to the shortest run (a per-run number
+    stacks to (runs,))."""
     runs = []
     for path in paths:
         with np.load(path) as f:
             runs.append({k: f[k] for k in f.files if k != "update_ms"})
     n = min(len(r["isam2_t_ns"]) for r in runs)
-    return {k: np.stack([r[k][:n] for r in runs]) for k in runs[0]}
+    return {k: np.stack([r[k][:n] if r[k].ndim else r[k] for r in runs]) for k in runs[0]}
 
 
 def rmse_over_runs(errors: np.ndarray) -> np.ndarray:
@@ -62,7 +66,8 @@ def rmse_over_runs(errors: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(errors**2, axis=0))
 
 
-def timing_run(seed: int, duration_s: float | None, batch_every: int) -> bytes:
+def timing_run(seed: int, duration_s: float | None, batch_every: int,
+               optimize_overrides: tuple[str, ...] = ()) -> bytes:
     """Fig. 6: iSAM2's update time at every keyframe, and the time of a batch solve of the problem up to
     every batch_every-th keyframe (what a batch estimator would spend to be up to date there)."""
     import dataclasses
@@ -77,9 +82,10 @@ def timing_run(seed: int, duration_s: float | None, batch_every: int) -> bytes:
 
     sim = load_config(SimulationConfig, None, [f"trajectory.max_duration_s={duration_s}"] if duration_s else [])
     problem = problem_from_simulation(simulate_dataset(sim, seed))
-    res = optimize(problem, OptimizeConfig())
+    res = optimize(problem, load_config(OptimizeConfig, None, list(optimize_overrides)))
     kf = problem.pre.keyframe_times_ns
-    batch_cfg = load_config(OptimizeConfig, None, ["solver=batch", "output.smoothed_covariance=false"])
+    batch_cfg = load_config(OptimizeConfig, None, [*optimize_overrides, "solver=batch",
+                                                   "output.smoothed_covariance=false"])
     upto, batch_s = [], []
     for n in range(batch_every, len(kf) + 1, batch_every):
         prefix = dataclasses.replace(problem, pre=problem.pre.intervals(slice(0, n - 1)),
@@ -94,7 +100,8 @@ def timing_run(seed: int, duration_s: float | None, batch_every: int) -> bytes:
     return buf.getvalue()
 
 
-def bias_history_run(seed: int, duration_s: float | None, every: int) -> bytes:
+def bias_history_run(seed: int, duration_s: float | None, every: int,
+                     optimize_overrides: tuple[str, ...] = ()) -> bytes:
     """Fig. 10: the true biases at the keyframes, and after every every-th iSAM2 update the whole
     current estimate of the biases up to that keyframe (smoothing revises the past: one curve each)."""
     from vio_cli.backend.config import OptimizeConfig
@@ -120,7 +127,7 @@ def bias_history_run(seed: int, duration_s: float | None, every: int) -> bytes:
             updates.append(i)
             history.append(row)
 
-    res = optimize(problem, OptimizeConfig(), on_update=record)
+    res = optimize(problem, load_config(OptimizeConfig, None, list(optimize_overrides)), on_update=record)
     gt = interpolate_groundtruth(ds.groundtruth, res.t_ns)
     buf = io.BytesIO()
     np.savez(buf, t_ns=res.t_ns, true_bias=np.hstack([gt.bg, gt.ba]),

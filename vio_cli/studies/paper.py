@@ -26,6 +26,9 @@ class FigureRequest:
     runs: int | None = None  # Monte Carlo runs / trials (None: the figure's own)
     out_dir: Path = Path(".")  # where the figure goes; sweeps keep their items in out_dir/items
     sweep: SweepOptions = SweepOptions()
+    # optimize-config overrides (KEY=VALUE, as --set) of the back-end figures (fig6-fig10), applied
+    # after the figure's own: part of every item's arguments, so a changed one never reuses a result
+    optimize_overrides: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,8 @@ def fig10(req: FigureRequest) -> PaperFigure:
 
     duration = 20.0 if req.quick else None
     every = 5 if req.quick else 10
-    sweep = run_sweep(bias_history_run, [SweepItem("seed_0000", (0, duration, every))], req.out_dir, ".npz", req.sweep)
+    sweep = run_sweep(bias_history_run, [SweepItem("seed_0000", (0, duration, every, req.optimize_overrides))],
+                      req.out_dir, ".npz", req.sweep)
     if sweep.failed:
         raise InputError(sweep.items_dir, f"the run failed ({sweep.failed['seed_0000']})")
     with np.load(sweep.finished["seed_0000"]) as f:
@@ -91,7 +95,8 @@ def fig10(req: FigureRequest) -> PaperFigure:
                f"(in red). Note that, since we use a smoothing approach, at each step, we potentially change the "
                f"entire history of the bias estimates, hence, we visualize the bias estimates using multiple "
                f"curves.\"\n\n"
-               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 defaults, {len(updates)} of the updates drawn): the "
+               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 {_overrides_text(req.optimize_overrides)}, "
+               f"{len(updates)} of the updates drawn): the "
                f"final smoothed bias is off by a median {np.median(err[:, :3]):.2e} rad/s (gyro, true values up "
                f"to {span[:3].max():.2e}) and {np.median(err[:, 3:]):.2e} m/s^2 (accelerometer, up to "
                f"{span[3:].max():.2e}).\n")
@@ -210,12 +215,22 @@ def fig13(req: FigureRequest) -> PaperFigure:
 PAPER_OPTIMIZE = ("isam2.relinearize_threshold.position=0.01",)
 
 
+def _paper_optimize(req: FigureRequest) -> tuple[str, ...]:
+    """fig7-9's optimize config: position relinearised at 1 cm (the real-time estimate is consistent
+    with it; README, "Back end"), then the user's --set."""
+    return PAPER_OPTIMIZE + req.optimize_overrides
+
+
+def _overrides_text(overrides: tuple[str, ...]) -> str:
+    return "with " + ", ".join(overrides) if overrides else "defaults"
+
+
 def fig9(req: FigureRequest) -> PaperFigure:
     from vio_cli.studies.consistency import SKIP_KEYFRAMES, load_runs, nees_run, summarise
 
     runs = req.runs or (4 if req.quick else 50)
     duration = 20.0 if req.quick else None
-    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, PAPER_OPTIMIZE)) for seed in range(runs)]
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, _paper_optimize(req))) for seed in range(runs)]
     sweep = run_sweep(nees_run, items, req.out_dir, ".npz", req.sweep,
                       preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
     if sweep.failed:
@@ -249,7 +264,7 @@ def fig9(req: FigureRequest) -> PaperFigure:
                f"(the band [5.0, 7.0] for 6 dof over 50 runs; our target: inside for >= 95 % of the "
                f"keyframes).\n\n"
                f"Ours ({runs} runs{', 20 s each' if duration else ''}, iSAM2 with "
-               f"{', '.join(PAPER_OPTIMIZE)}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
+               f"{', '.join(_paper_optimize(req))}; keyframes {SKIP_KEYFRAMES}.. end): real-time pose NEES median "
                f"{r['median']:.2f}, mean {r['mean']:.2f}, band [{r['band'][0]:.2f}, {r['band'][1]:.2f}], "
                f"{100 * r['in_band']:.0f} % of keyframes in it ({100 * r['above']:.0f} % above, "
                f"{100 * r['below']:.0f} % below); position {real['position']['mean']:.2f}, rotation "
@@ -262,7 +277,7 @@ def _monte_carlo_runs(req: FigureRequest, default_runs: int):
 
     runs = req.runs or (3 if req.quick else default_runs)
     duration = 20.0 if req.quick else None
-    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, PAPER_OPTIMIZE)) for seed in range(runs)]
+    items = [SweepItem(f"seed_{seed:04d}", (seed, duration, _paper_optimize(req))) for seed in range(runs)]
     sweep = run_sweep(errors_run, items, req.out_dir, ".npz", req.sweep,
                       preload=("vio_cli.backend.optimize", "vio_cli.simulation.dataset", "gtsam"))
     if sweep.failed:
@@ -299,10 +314,14 @@ def fig7(req: FigureRequest) -> PaperFigure:
                f"Paper: \"Fig. 7 shows that the accuracy of iSAM2 is practically the same as the batch "
                f"estimate\" (our target: iSAM2 within 10 % of batch).\n\n"
                f"Ours ({runs} runs{', 20 s each' if duration else ''}, --init groundtruth, "
-               f"{', '.join(PAPER_OPTIMIZE)}): position RMSE "
+               f"{', '.join(_paper_optimize(req))}): position RMSE "
                f"averaged over time {mean_pos['isam2']:.4f} m (iSAM2) against {mean_pos['batch']:.4f} m (batch), "
                f"ratio {mean_pos['isam2'] / mean_pos['batch']:.3f}; rotation {mean_rot['isam2']:.4f} against "
-               f"{mean_rot['batch']:.4f} deg, ratio {mean_rot['isam2'] / mean_rot['batch']:.3f}.\n")
+               f"{mean_rot['batch']:.4f} deg, ratio {mean_rot['isam2'] / mean_rot['batch']:.3f}. The final "
+               f"trajectory's ATE after a position + yaw alignment (as `vio evaluate`): "
+               f"{np.mean(e['isam2_ate_percent']):.3f} % of the distance travelled (iSAM2; runs "
+               f"{np.min(e['isam2_ate_percent']):.3f}-{np.max(e['isam2_ate_percent']):.3f}) against "
+               f"{np.mean(e['batch_ate_percent']):.3f} % (batch).\n")
     return PaperFigure("fig7", _png(fig), "\n".join(lines) + "\n", summary)
 
 
@@ -332,7 +351,7 @@ def fig8(req: FigureRequest) -> PaperFigure:
                f"confirming that our approach is consistent. ... the uncertainty on roll and pitch remains "
                f"bounded. In contrast, global yaw and position cannot be measured and the uncertainty slowly "
                f"grows over time.\"\n\n"
-               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 with {', '.join(PAPER_OPTIMIZE)}, real-time "
+               f"Ours (seed 0{', 20 s' if duration else ''}, iSAM2 with {', '.join(_paper_optimize(req))}, real-time "
                f"estimate): "
                f"{100 * inside.mean():.1f} % of the keyframe errors (keyframes 10.. end, 6 axes) inside 3 sigma "
                f"(99.7 % expected for a Gaussian); per axis " + ", ".join(f"{100 * x:.1f} %" for x in inside.mean(0))
@@ -345,7 +364,7 @@ def fig6(req: FigureRequest) -> PaperFigure:
 
     duration = 20.0 if req.quick else None
     every = 10 if req.quick else 25
-    items = [SweepItem("seed_0000", (0, duration, every))]
+    items = [SweepItem("seed_0000", (0, duration, every, req.optimize_overrides))]
     sweep = run_sweep(timing_run, items, req.out_dir, ".npz", req.sweep)
     if sweep.failed:
         raise InputError(sweep.items_dir, f"the run failed ({sweep.failed['seed_0000']})")
@@ -370,7 +389,8 @@ def fig6(req: FigureRequest) -> PaperFigure:
                f"Paper: \"the computational cost of the batch optimization quickly increases as the trajectory "
                f"length grows ... the iSAM2 algorithm results in approximately constant update time per frame "
                f"..., which in our experiment is approximately 10 ms per update\".\n\n"
-               f"Ours (seed 0{', 20 s' if duration else ''}, defaults, one core of this machine): iSAM2 median "
+               f"Ours (seed 0{', 20 s' if duration else ''}, {_overrides_text(req.optimize_overrides)}, one core of "
+               f"this machine): iSAM2 median "
                f"{np.median(ms):.2f} ms per update (90 % {np.percentile(ms, 90):.2f} ms; first half "
                f"{np.median(ms[:len(ms) // 2]):.2f}, second half {np.median(ms[len(ms) // 2:]):.2f}); a batch solve "
                f"of the trajectory so far takes {batch_s[0] * 1e3:.0f} ms at keyframe {batch_kf[0] - 1} and "
@@ -393,11 +413,33 @@ FIGURES: dict[str, tuple[Callable[[FigureRequest], PaperFigure], str]] = {
 }
 
 
+BACKEND_FIGURES = ("fig6", "fig7", "fig8", "fig9", "fig10")  # the ones that run `vio optimize`'s back end
+
+
 def run_paper_figure(name: str, out_dir: str | Path, quick: bool = False, runs: int | None = None,
-                     sweep: SweepOptions | None = None) -> tuple[PaperFigure, list[Path]]:
+                     sweep: SweepOptions | None = None,
+                     optimize_overrides: tuple[str, ...] = (),
+                     optimize_config: str | Path | None = None) -> tuple[PaperFigure, list[Path]]:
     """Compute figure `name` and write OUT/NAME.png, OUT/NAME.csv and OUT/summary.md (a Monte Carlo
-    figure's runs are sweep items, kept in OUT/items: a re-run skips the finished ones)."""
-    figure = FIGURES[name][0](FigureRequest(quick, runs, Path(out_dir), sweep or SweepOptions()))
+    figure's runs are sweep items, kept in OUT/items: a re-run skips the finished ones).
+    `optimize_config` (a YAML file like configs/optimize.yaml), then `optimize_overrides` (its KEY=VALUE)
+    change the back end of fig6-fig10; they are checked before any run."""
+    if optimize_config is not None:
+        from vio_cli.backend.config import OptimizeConfig
+        from vio_cli.config import file_as_overrides
+
+        optimize_overrides = file_as_overrides(OptimizeConfig, optimize_config) + tuple(optimize_overrides)
+    if optimize_overrides:
+        from vio_cli.backend.config import OptimizeConfig
+        from vio_cli.config import load_config
+
+        if name not in BACKEND_FIGURES:
+            raise InputError("--set" if optimize_config is None else str(optimize_config),
+                             f"{name} does not run the back end: an optimize config applies to "
+                                      f"{', '.join(BACKEND_FIGURES)} only")
+        load_config(OptimizeConfig, None, list(optimize_overrides))  # a bad key or value: one line, now
+    figure = FIGURES[name][0](FigureRequest(quick, runs, Path(out_dir), sweep or SweepOptions(),
+                                            tuple(optimize_overrides)))
     written = write_files(out_dir, {f"{name}.png": figure.png, f"{name}.csv": figure.csv.encode(),
                                     "summary.md": figure.summary.encode()})
     return figure, written

@@ -21,7 +21,13 @@ FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig1
               help="Monte Carlo runs in parallel on this machine (default: every core; 1: one after another).")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:8786",
               help="Run the Monte Carlo runs on this Dask scheduler's workers instead (dask.distributed).")
-def command(figure, out_dir, runs, quick, workers, scheduler):
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override a key of configs/optimize.yaml in the back-end figures (fig6-fig10), after the "
+                   "figure's own, e.g. --set isam2.relinearize_threshold.position=0.05 (repeatable).")
+@click.option("--config", "config_path", default=None, type=click.Path(dir_okay=False),
+              help="An optimize config (like configs/optimize.yaml) for the back-end figures (fig6-fig10): its "
+                   "keys apply after the figure's own, before --set.")
+def command(figure, out_dir, runs, quick, workers, scheduler, overrides, config_path):
     """Reproduce one of the paper's figures: fig6 (CPU time per update, batch against iSAM2), fig7 (RMSE
     over Monte Carlo runs, batch against iSAM2), fig8 (real-time pose errors with 3-sigma bounds), fig9
     (average NEES over Monte Carlo runs, with the chi-square band), fig10 (true against estimated
@@ -36,6 +42,7 @@ def command(figure, out_dir, runs, quick, workers, scheduler):
 
     assert set(FIGURES) == set(FIGURE_NAMES)
     result, written = run_paper_figure(figure, out_dir, quick=quick, runs=runs,
-                                       sweep=SweepOptions(workers=workers, scheduler=scheduler))
+                                       sweep=SweepOptions(workers=workers, scheduler=scheduler),
+                                       optimize_overrides=tuple(overrides), optimize_config=config_path)
     console.print(result.summary.strip().splitlines()[-1], soft_wrap=True, highlight=False)
     console.print(f"vio paper {figure}: {', '.join(str(p) for p in written)}", soft_wrap=True, highlight=False)
