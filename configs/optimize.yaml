@@ -91,20 +91,21 @@ vi_init:                 # --init visual-inertial (VINS-Mono's recipe); a window
   min_pnp_points: 8      # triangulated features a keyframe must see for its PnP
   min_triangulation_angle_deg: 2.0   # features seen under less parallax stay out of the bundle adjustment
   max_reprojection_px: 3.0   # RMS after the bundle adjustment, and after the refinement
+  sfm_max_iterations: 50 # Levenberg-Marquardt iterations of the bundle adjustment (GTSAM projection factors)
   max_gyro_bias: 0.2     # rad/s; larger: the visual rotations do not match the gyro's
   max_condition: 1.0e+06 # of the whitened, column-normalised linear alignment
   max_gravity_error: 0.1 # relative: |g| of the free alignment within 10 % of 9.81
   max_scale_sigma: 0.1   # relative sigma of the scale (preintegration covariance) above which it waits
-  max_acc_bias_sigma: 0.05  # m/s^2; the acc bias is estimated when its sigma is at most this, else kept 0
   gravity_iterations: 4  # tangent-plane refinements of gravity on the sphere
   gravity_sigma_floor_rad: 0.01  # added in quadrature to the alignment's roll/pitch sigma in the prior
   velocity_sigma_floor: 0.05     # m/s, same for the velocity
   refine: true           # refine the linear estimate by the back end's graph on the window (backend.vi_refine)
   refine_velocity_sigma: 1.0     # m/s; the refinement's loose prior on the first velocity (gauge prior only)
-  refine_bias_acc_sigma: 0.2     # m/s^2; ... and on the accelerometer bias
+  refine_bias_acc_sigma: 0.1     # m/s^2; ... and a zero-mean one on the accelerometer bias (it trades against a tilt)
   refine_scale_grid: [1.0]       # factors of the linear scale the refinement starts from (lowest cost wins)
   max_refined_scale_change: 3.0  # a refined scale beyond this factor of the linear one is refused
   refine_min_valid_fraction: 0.9 # vision factors that must triangulate after it (fewer: the window collapsed)
+  refine_max_scale_sigma: 0.3    # relative sigma of the refined scale (the window graph's marginal) above which it waits
 
 limits:                  # beyond these the estimate is a numerical failure (exit 3)
   max_gyro_bias: 0.5     # rad/s

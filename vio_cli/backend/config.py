@@ -52,15 +52,13 @@ class VisualInertialInitConfig:
     # deg; features seen under less parallax stay out of the bundle adjustment (ill-determined depth)
     min_triangulation_angle_deg: float = 2.0
     max_reprojection_px: float = 3.0  # RMS after the bundle adjustment (and after the refinement)
+    sfm_max_iterations: int = 50  # Levenberg-Marquardt iterations of the bundle adjustment (GTSAM)
     max_gyro_bias: float = 0.2  # rad/s; a larger bias means the visual rotations are wrong
     # condition number of the whitened, column-normalised linear alignment (VINS-Mono eq. 18)
     max_condition: float = 1.0e6
     max_gravity_error: float = 0.1  # relative; |g| of the free alignment must be within this of 9.81
     # relative sigma of the scale (from the preintegration covariance) above which it waits
     max_scale_sigma: float = 0.1
-    # m/s^2; the accelerometer bias is estimated with the refined gravity when its sigma (preintegration
-    # covariance) is at most this, else kept at 0 (a tilt of gravity then absorbs it)
-    max_acc_bias_sigma: float = 0.05
     gravity_iterations: int = 4  # tangent-plane refinements of gravity on the sphere (VINS-Mono eq. 19)
     # the prior's sigmas are the alignment's (IMU noise only; the structure from motion's error is not
     # in it), plus these in quadrature
@@ -70,26 +68,34 @@ class VisualInertialInitConfig:
     # the back end's own factors); false: the linear estimate is handed over as it is
     refine: bool = True
     # the refinement's gauge prior beyond the first pose (position and yaw: prior.*, roll/pitch: the
-    # alignment's gravity sigma): loose sigmas on the first velocity (m/s) and accelerometer bias (m/s^2)
+    # alignment's gravity sigma): a loose sigma on the first velocity (m/s), and a zero-mean one on the
+    # accelerometer bias (m/s^2; about the biases of the simulator, 0.07, and of EuRoC's ADIS16448, 0.14):
+    # over a few seconds the bias trades against a tilt of gravity, which a looser prior lets wander
+    # (0.2: gravity off by 1.1-1.4 deg at 3 of 10 starts on the real V1_02 IMU; 0.1: 1 of 10)
     refine_velocity_sigma: float = 1.0
-    refine_bias_acc_sigma: float = 0.2
+    refine_bias_acc_sigma: float = 0.1
     # factors of the linear scale the refinement also starts from (the lowest final cost wins); (1.0,): once
     refine_scale_grid: tuple[float, ...] = (1.0,)
     # a refined scale more than this factor from the linear one is refused (a wrong basin)
     max_refined_scale_change: float = 3.0
     # fraction of the window's vision factors that must triangulate after the refinement (fewer: collapsed)
     refine_min_valid_fraction: float = 0.9
+    # relative sigma of the refined scale (joint marginal of the window's graph) above which it waits.
+    # On the paper's circle (constant speed: a body-frame accelerometer bias looks like a scale change)
+    # 2.8 s of the paper's IMU noise give 16-46 %, on the real V1_02 IMU 1-4 % (benchmarks/bench_init.py);
+    # 0.3 refuses the windows whose scale is undetermined and hands the others over with their covariance
+    refine_max_scale_sigma: float = 0.3
 
     def validate(self) -> None:
         if self.window_keyframes < 3:
             raise ValueError("window_keyframes", f"must be at least 3, got {self.window_keyframes}")
-        for k in ("min_features", "min_pnp_points", "gravity_iterations"):
+        for k in ("min_features", "min_pnp_points", "gravity_iterations", "sfm_max_iterations"):
             if getattr(self, k) < 1:
                 raise ValueError(k, f"must be >= 1, got {getattr(self, k)}")
         for k in ("min_parallax_px", "ransac_threshold_px", "min_triangulation_angle_deg", "max_reprojection_px",
-                  "max_gyro_bias", "max_condition", "max_gravity_error", "max_scale_sigma", "max_acc_bias_sigma",
+                  "max_gyro_bias", "max_condition", "max_gravity_error", "max_scale_sigma",
                   "gravity_sigma_floor_rad", "velocity_sigma_floor", "refine_velocity_sigma",
-                  "refine_bias_acc_sigma"):
+                  "refine_bias_acc_sigma", "refine_max_scale_sigma"):
             if not getattr(self, k) > 0:
                 raise ValueError(k, f"must be positive, got {getattr(self, k)}")
         if not self.refine_scale_grid or not all(f > 0 for f in self.refine_scale_grid):

@@ -7,8 +7,8 @@ over a window of the first keyframes:
 1. up-to-scale structure from motion (`up_to_scale_sfm`): the essential matrix between the window's
    first keyframe and the latest one with enough rotation-compensated parallax (5-point RANSAC,
    cv2.findEssentialMat / recoverPose), triangulation, PnP (cv2.solvePnPRansac) for the other
-   keyframes, and a small bundle adjustment (scipy least_squares, Huber) with the first camera fixed
-   and the reference baseline held at 1 (the gauge);
+   keyframes, and a small bundle adjustment (GTSAM Levenberg-Marquardt on projection factors, Huber)
+   with the first camera fixed and the reference baseline held at 1 (the gauge);
 2. gyroscope bias from rotation alignment (`gyro_bias_from_rotations`, VINS-Mono eq. 15): the
    preintegrated rotations, corrected to first order in the bias (Forster et al. eq. 44), must equal
    the visual ones; linear least squares in the bias, iterated;
@@ -19,11 +19,15 @@ over a window of the first keyframes:
 4. gravity refined on the sphere |g| = G (`refine_gravity`, VINS-Mono eq. 19: a 2-DoF update in the
    tangent plane of the current direction, re-solved with the velocities and scale, iterated).
 
-The accelerometer bias is kept at 0: over a window of a few seconds it is almost collinear with a
-tilt of gravity (Mur-Artal and Tardos, "Visual-inertial monocular SLAM with map reuse", RA-L 2017,
-need 10-15 s to estimate it), so the back end estimates it, from its prior's sigma. The window slides
+The accelerometer bias is kept at 0 by the linear solve, as VINS-Mono's: over a window of a few
+seconds it is almost collinear with a tilt of gravity (Mur-Artal and Tardos, "Visual-inertial
+monocular SLAM with map reuse", RA-L 2017, need 10-15 s to estimate it; ORB-SLAM3's first
+inertial-only optimisation, Campos et al. T-RO 2021 Sec. V, holds it at 0 by a tight prior too); the
+refinement (backend.vi_refine) estimates it from a zero-mean prior of sigma vi_init.refine_bias_acc_sigma,
+and the back end goes on from there. The window slides
 one keyframe at a time (`initialise_visual_inertial`) while the motion does not excite it (too little
-parallax, a bad SfM, an ill-conditioned or implausible alignment), and the first accepted window's
+parallax, a bad SfM, an ill-conditioned or implausible alignment, a refined scale whose own sigma is
+too large), and the first accepted window's
 first keyframe is where the back end starts.
 """
 
@@ -82,7 +86,7 @@ class VisualInertialInit:
     R_WB: np.ndarray  # gravity along -z of the world, yaw of the first camera
     v_W: np.ndarray
     bias_gyro: np.ndarray
-    bias_acc: np.ndarray  # zero where not observable in the window (module docstring)
+    bias_acc: np.ndarray  # the refinement's (zero without it: module docstring)
     gravity_body: np.ndarray  # gravity in the first body frame (m/s^2)
     gravity_norm_before_refinement: float
     scale: float
@@ -101,11 +105,6 @@ class VisualInertialInit:
 
 def _normalized(uv: np.ndarray, K: np.ndarray) -> np.ndarray:
     return (np.asarray(uv, float) - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
-
-
-def _project(R_cw: np.ndarray, t_cw: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    Xc = X @ R_cw.T + t_cw
-    return Xc[:, :2] / Xc[:, 2:3], Xc[:, 2]
 
 
 def _triangulate(poses: dict, views: dict) -> np.ndarray | None:
@@ -128,18 +127,66 @@ def _triangulate(poses: dict, views: dict) -> np.ndarray | None:
     return X
 
 
-def _sparse_jacobian(fun, x: np.ndarray, sparsity) -> np.ndarray:
-    """Forward-difference Jacobian of fun at x, columns grouped by the sparsity pattern (dense result)."""
-    from scipy.optimize._numdiff import approx_derivative, group_columns
-
-    return approx_derivative(fun, x, method="2-point", sparsity=(sparsity, group_columns(sparsity))).toarray()
-
-
 def _triangulation_angle(X: np.ndarray, centres: list) -> float:
     """The largest angle between the rays from the camera centres to X."""
     rays = np.array([X - c for c in centres])
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
     return float(np.arccos(np.clip((rays @ rays.T).min(), -1.0, 1.0)))
+
+
+def _bundle_adjustment(poses: dict, points: dict, views: dict, reference: int, K: np.ndarray,
+                       cfg: VisualInertialInitConfig) -> tuple[list, list, float]:
+    """Levenberg-Marquardt on the window's reprojection errors (GTSAM: a GenericProjectionFactorCal3_S2
+    per observation, Huber at ransac_threshold_px, sigma 1 px; sparse Cholesky), from the PnP poses
+    (world c0 -> camera, {k: (R, t)}) and the triangulated points. The gauge: camera 0 at the identity
+    and the reference baseline 1 (a prior and a range factor, then made exact). Returns the cameras'
+    (R_ck_c0, t_ck_c0) in window order and the RMS reprojection error (px) over all observations."""
+    import gtsam
+    from gtsam.symbol_shorthand import L
+    from gtsam.symbol_shorthand import X as C
+
+    n = len(poses)
+    cal = gtsam.Cal3_S2(float(K[0, 0]), float(K[1, 1]), float(K[0, 1]), float(K[0, 2]), float(K[1, 2]))
+    pixel = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(cfg.ransac_threshold_px),
+                                           gtsam.noiseModel.Isotropic.Sigma(2, 1.0))
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    for k in range(n):
+        R, t = poses[k]
+        values.insert(C(k), gtsam.Pose3(gtsam.Rot3(R.T), -R.T @ t))  # camera in c0
+    # soft gauge priors (1e-3: tight against 1 px, yet LM converges in ~10 iterations where 1e-6 takes 50)
+    graph.add(gtsam.PriorFactorPose3(C(0), gtsam.Pose3(), gtsam.noiseModel.Isotropic.Sigma(6, 1e-3)))
+    graph.add(gtsam.RangeFactorPose3(C(0), C(reference), 1.0, gtsam.noiseModel.Isotropic.Sigma(1, 1e-3)))
+    fx_fy = np.array([K[0, 0], K[1, 1]])
+    for fid, X in points.items():
+        values.insert(L(fid), np.asarray(X, float))
+        for k, xy in views[fid].items():
+            uv = xy * fx_fy + K[:2, 2]
+            graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, pixel, C(k), L(fid), cal))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(cfg.sfm_max_iterations)
+    params.setRelativeErrorTol(1e-6)
+    # Marquardt's scaling (damping by the Hessian's diagonal): the poses' and points' units differ, and
+    # from PnP poses with a few gross reprojection errors plain LM gives up at its first steps
+    params.setDiagonalDamping(True)
+    optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+    result = optimizer.optimize()
+
+    cams = [result.atPose3(C(k)) for k in range(n)]
+    sq, m = 0.0, 0
+    for fid in points:
+        X = result.atPoint3(L(fid))
+        for k, xy in views[fid].items():
+            Xc = cams[k].transformTo(X)
+            sq += float(np.sum(((Xc[:2] / Xc[2] - xy) * fx_fy) ** 2)) if Xc[2] > 0 else np.inf
+            m += 1
+    # the gauge made exact (the priors above are soft, for the solver's conditioning): camera 0 at the
+    # identity, the reference baseline 1; the reprojection errors do not change under a similarity
+    first = cams[0].inverse()
+    cams = [first.compose(c) for c in cams]
+    baseline = float(np.linalg.norm(cams[reference].translation()))
+    Rs = [c.rotation().matrix().T for c in cams]
+    ts = [-R @ c.translation() / baseline for R, c in zip(Rs, cams)]
+    return Rs, ts, float(np.sqrt(sq / m))
 
 
 def up_to_scale_sfm(observations: list, K: np.ndarray, R_C_C: list, cfg: VisualInertialInitConfig) -> SfmWindow:
@@ -151,8 +198,6 @@ def up_to_scale_sfm(observations: list, K: np.ndarray, R_C_C: list, cfg: VisualI
     pair has enough parallax and common features, or when the reconstruction fails.
     """
     import cv2
-    from scipy.optimize import least_squares
-    from scipy.sparse import lil_matrix
 
     f = float(K[0, 0])
     n = len(observations)
@@ -223,9 +268,8 @@ def up_to_scale_sfm(observations: list, K: np.ndarray, R_C_C: list, cfg: VisualI
         missing = min(set(range(n)) - set(poses))
         raise NotExcited(f"structure from motion: keyframe {missing} of the window sees fewer than "
                          f"{cfg.min_pnp_points} triangulated features (vi_init.min_pnp_points)")
-    # bundle adjustment: frames 1..n-1 (rotation vector, translation) and points; camera 0 fixed.
-    # Points seen under less than min_triangulation_angle have an ill-determined depth that slows
-    # the solver down without telling anything about the poses: left out
+    # bundle adjustment. Points seen under less than min_triangulation_angle have an ill-determined
+    # depth that slows the solver down without telling anything about the poses: left out
     centres = {k: -R.T @ t for k, (R, t) in poses.items()}
     pids = [fid for fid in sorted(points) if _triangulation_angle(points[fid], [centres[k] for k in feats[fid]])
             >= np.radians(cfg.min_triangulation_angle_deg)]
@@ -233,46 +277,8 @@ def up_to_scale_sfm(observations: list, K: np.ndarray, R_C_C: list, cfg: VisualI
         raise NotExcited(f"structure from motion: {len(pids)} features seen under "
                          f"{cfg.min_triangulation_angle_deg} deg of parallax or more < {cfg.min_features} "
                          f"(vi_init.min_features)")
-    obs = [(k, j, feats[fid][k]) for j, fid in enumerate(pids) for k in feats[fid]]
-    cam = np.array([o[0] for o in obs])
-    pt = np.array([o[1] for o in obs])
-    xy = np.array([o[2] for o in obs])
-    x0_params = np.concatenate([np.concatenate([so3.log(poses[k][0]), poses[k][1]]) for k in range(1, n)]
-                               + [np.concatenate([points[i] for i in pids])])
-    m6 = 6 * (n - 1)
-
-    def unpack(x):
-        Rs = [np.eye(3)] + [so3.exp(x[6 * (k - 1):6 * (k - 1) + 3]) for k in range(1, n)]
-        ts = [np.zeros(3)] + [x[6 * (k - 1) + 3:6 * k] for k in range(1, n)]
-        return Rs, ts, x[m6:].reshape(-1, 3)
-
-    def residuals(x):
-        Rs, ts, X = unpack(x)
-        R_all, t_all = np.array(Rs)[cam], np.array(ts)[cam]
-        Xc = np.einsum("mij,mj->mi", R_all, X[pt]) + t_all
-        r = ((Xc[:, :2] / Xc[:, 2:3]) - xy).ravel() * f
-        c_ref = -Rs[reference].T @ ts[reference]
-        return np.append(r, (np.linalg.norm(c_ref) - 1.0) * 1e3)  # the gauge: the reference baseline is 1
-
-    sparsity = lil_matrix((2 * len(obs) + 1, len(x0_params)), dtype=int)
-    rows = np.arange(len(obs))
-    for c in range(6):
-        ok = cam > 0
-        sparsity[2 * rows[ok], 6 * (cam[ok] - 1) + c] = 1
-        sparsity[2 * rows[ok] + 1, 6 * (cam[ok] - 1) + c] = 1
-    for c in range(3):
-        sparsity[2 * rows, m6 + 3 * pt + c] = 1
-        sparsity[2 * rows + 1, m6 + 3 * pt + c] = 1
-    sparsity[-1, 6 * (reference - 1):6 * reference] = 1
-    # finite differences grouped by the sparsity, dense exact trust-region steps (the problem is small;
-    # cheaper variants measured on the 30 s circle -- 10 evaluations, lsmr steps, or no adjustment --
-    # leave the poses noisy enough for the linear scale to fail or to start the refinement in its
-    # small-scale minimum)
-    x = least_squares(residuals, x0_params, jac=lambda x: _sparse_jacobian(residuals, x, sparsity),
-                      loss="huber", f_scale=cfg.ransac_threshold_px, method="trf", tr_solver="exact", max_nfev=50).x
-    Rs, ts, _ = unpack(x)
-    r = residuals(x)[:-1].reshape(-1, 2)
-    rms = float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
+    Rs, ts, rms = _bundle_adjustment(poses, {fid: points[fid] for fid in pids}, {fid: feats[fid] for fid in pids},
+                                     reference, K, cfg)
     if not np.isfinite(rms) or rms > cfg.max_reprojection_px:
         raise NotExcited(f"structure from motion: reprojection RMS {rms:.2f} px > {cfg.max_reprojection_px} px "
                          f"(vi_init.max_reprojection_px)")
@@ -394,7 +400,7 @@ def refine_gravity(pre: Preintegrated, intervals: np.ndarray, R_c0_b: np.ndarray
 
 # ---- the window, slid until accepted ------------------------------------------------------------
 
-def _camera_rotations_from_gyro(pre: Preintegrated, intervals: np.ndarray, R_BC: np.ndarray) -> list:
+def camera_rotations_from_gyro(pre: Preintegrated, intervals: np.ndarray, R_BC: np.ndarray) -> list:
     """R_C0Ck from the (uncorrected) preintegrated rotations: R_CB R_B0Bk R_BC."""
     out, R = [np.eye(3)], np.eye(3)
     for idx in intervals:
@@ -413,7 +419,7 @@ def initialise_window(pre: Preintegrated, observations: list, start: int, cfg: V
                          f"(vi_init.window_keyframes)")
     intervals = np.arange(start, start + n - 1)
     R_BC, p_BC = T_BC[:3, :3], T_BC[:3, 3]
-    sfm = up_to_scale_sfm(observations[start:start + n], K, _camera_rotations_from_gyro(pre, intervals, R_BC), cfg)
+    sfm = up_to_scale_sfm(observations[start:start + n], K, camera_rotations_from_gyro(pre, intervals, R_BC), cfg)
     R_c0_b_visual = sfm.R_c0_c @ R_BC.T  # R_c0_bk = R_c0_ck R_CB
     bg = gyro_bias_from_rotations(pre, intervals, R_c0_b_visual)
     if np.linalg.norm(bg) > cfg.max_gyro_bias:
@@ -436,12 +442,10 @@ def initialise_window(pre: Preintegrated, observations: list, start: int, cfg: V
                          f"{100 * cfg.max_gravity_error:.0f} % (vi_init.max_gravity_error)")
     if not first.scale > 0:
         raise NotExcited(f"scale {first.scale:.3g} <= 0")
+    # the accelerometer bias stays 0 here (module docstring): estimated with the SfM's positions taken
+    # as exact, it absorbed their errors (up to 1.9 m/s^2 on the real V1_02 IMU, and 10 deg of tilt)
     refined = refine_gravity(pre, intervals, R_c0_b, sfm.p_c0_c, p_BC, bg, first.gravity, gravity_magnitude,
-                             cfg.gravity_iterations, with_acc_bias=True)
-    acc_bias_sigma = float(np.sqrt(np.max(np.diag(refined.covariance)[-3:])))
-    if not acc_bias_sigma <= cfg.max_acc_bias_sigma:  # not observable in this window: kept at 0
-        refined = refine_gravity(pre, intervals, R_c0_b, sfm.p_c0_c, p_BC, bg, first.gravity, gravity_magnitude,
-                                 cfg.gravity_iterations)
+                             cfg.gravity_iterations)
     if not refined.scale > 0:
         raise NotExcited(f"scale {refined.scale:.3g} <= 0 after the gravity refinement")
     s_col = 3 * cfg.window_keyframes + 2
@@ -469,11 +473,13 @@ def initialise_visual_inertial(pre: Preintegrated, observations: list, keyframe_
     """Slide the window from keyframe 0 until one is accepted; NotExcited (the most frequent reason)
     when none is. `announce(start, reason)` hears of each refused window.
 
-    refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W) -> backend.vi_refine's
+    refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W, reference) -> backend.vi_refine's
     WindowRefinement: the visual-inertial refinement of the window's linear estimate (None: the
-    linear estimate is handed over). Its result is accepted when its reprojection RMS is at most
-    max_reprojection_px, at least refine_min_valid_fraction of its
-    vision factors triangulate, and its scale is within a factor max_refined_scale_change of the linear one."""
+    linear estimate is handed over), with the relative sigma of the distance of the window's keyframe
+    `reference` from its first (the scale). Its result is accepted when its reprojection RMS is at most
+    max_reprojection_px, at least refine_min_valid_fraction of its vision factors triangulate, its scale
+    is within a factor max_refined_scale_change of the linear one and its relative sigma is at most
+    refine_max_scale_sigma."""
     t0 = time.perf_counter()
     refusals = []
     n = cfg.window_keyframes
@@ -492,7 +498,7 @@ def initialise_visual_inertial(pre: Preintegrated, observations: list, keyframe_
                               + cfg.velocity_sigma_floor**2 * np.eye(3))
             scale, details, ba = refined.scale, None, refined.acc_bias
             if refine is not None:
-                r = refine(start, R_WB, p_WB, v_WB, bg, refined.acc_bias, rotation_cov_W)
+                r = refine(start, R_WB, p_WB, v_WB, bg, np.zeros(3), rotation_cov_W, sfm.reference)
                 # the scale: the metric length of the SfM's reference baseline (1 in SfM units)
                 c = r.p + np.einsum("kij,j->ki", r.R, p_BC)
                 scale = float(np.linalg.norm(c[sfm.reference] - c[0]))
@@ -509,13 +515,21 @@ def initialise_visual_inertial(pre: Preintegrated, observations: list, keyframe_
                     raise NotExcited(f"refinement: scale changed by a factor {change:.2f} from the linear "
                                      f"alignment's, beyond {cfg.max_refined_scale_change} "
                                      f"(vi_init.max_refined_scale_change)")
+                # the refined scale's own uncertainty (the IMU's information in the window, the
+                # accelerometer bias marginalised): the linear solve's sigma takes the SfM's positions as
+                # exact and misses how little some motions tell (a circle at constant speed: a body-frame
+                # acceleration bias looks like the centripetal acceleration, i.e. like a scale change)
+                if not r.scale_sigma <= cfg.refine_max_scale_sigma:
+                    raise NotExcited(f"scale not observable yet: relative sigma {100 * r.scale_sigma:.1f} % of the "
+                                     f"refined window > {100 * cfg.refine_max_scale_sigma:.0f} % "
+                                     f"(vi_init.refine_max_scale_sigma)")
                 R_WB, v_WB, bg, ba = r.R, r.v, r.bias_gyro, r.bias_acc
                 rotation_cov_W = R_WB[0] @ r.pose_cov0[:3, :3] @ R_WB[0].T + floor
                 velocity_cov_W = r.velocity_cov0 + cfg.velocity_sigma_floor**2 * np.eye(3)
                 details = {"scale_change": change, "reprojection_rms_px": r.reprojection_rms_px,
                            "cost_before": r.initial_cost, "cost": r.cost, "iterations": r.iterations,
                            "vision_factors": r.vision_factors, "vision_factors_valid": r.vision_factors_valid,
-                           "start_scale_factor": r.start_scale_factor}
+                           "start_scale_factor": r.start_scale_factor, "scale_sigma": r.scale_sigma}
         except NotExcited as exc:
             refusals.append((start, str(exc)))
             announce(start, str(exc))

@@ -48,7 +48,7 @@ def visual_inertial_state(pre: Preintegrated, tracks: Tracks, camera: CameraSens
     refine_cfg = replace(refine_cfg, vision=replace(cfg.vision, dynamic_outlier_rejection_threshold=-1.0))
     noise = ImuNoise.from_array(pre.noise)
 
-    def refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W):
+    def refine(start, R_WB, p_WB, v_WB, bias_gyro, bias_acc, rotation_cov_W, reference):
         pose_cov = np.zeros((6, 6))
         pose_cov[:3, :3] = R_WB[0].T @ rotation_cov_W @ R_WB[0]
         pose_cov[3:, 3:] = prior.position_sigma**2 * np.eye(3)
@@ -57,7 +57,8 @@ def visual_inertial_state(pre: Preintegrated, tracks: Tracks, camera: CameraSens
                              velocity_covariance=vi.refine_velocity_sigma**2 * np.eye(3))
         pre_w, tracks_w = keyframe_range(pre, tracks, start, start + vi.window_keyframes)
         problem = BackendProblem(pre=pre_w, tracks=tracks_w, camera=camera, noise=noise, initial=gauge)
-        return refine_window(problem, refine_cfg, R_WB, p_WB, v_WB, bias_gyro, bias_acc, vi.refine_scale_grid)
+        return refine_window(problem, refine_cfg, R_WB, p_WB, v_WB, bias_gyro, bias_acc, vi.refine_scale_grid,
+                             reference)
 
     try:
         r = initialise_visual_inertial(pre, observations, keyframe_t_ns, vi, camera.K, np.asarray(camera.T_BS, float),

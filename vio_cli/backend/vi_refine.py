@@ -28,6 +28,7 @@ from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.factors import B, V, X, bias_vectors, make_bias
 from vio_cli.backend.graph import GraphBuilder, KeyframeState
 from vio_cli.backend.problem import BackendProblem
+from vio_cli.geometry import so3
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,9 @@ class WindowRefinement:
     vision_factors_valid: int
     start_scale_factor: float  # the grid factor the winning run started from
     iterations: int
+    # relative 1-sigma of the metric distance between the camera centres of the first keyframe and
+    # keyframe `scale_keyframe` (the SfM's reference baseline: the scale), from the joint marginal
+    scale_sigma: float = float("nan")
 
 
 def _window_factors(problem: BackendProblem, cfg: OptimizeConfig, R, p, v, bg, ba):
@@ -85,13 +89,31 @@ def _reprojection_rms(vision: list, values: gtsam.Values, sigma_px: float) -> tu
     return (float(sigma_px * np.sqrt(2 * err / n_obs)) if n_obs else float("inf")), valid
 
 
+def _baseline_sigma(marginals: gtsam.Marginals, result: gtsam.Values, k: int, p_BC: np.ndarray) -> float:
+    """Relative 1-sigma of d = |c_k - c_0|, the camera centres c = t + R p_BC, from the joint marginal of
+    X(0), X(k) (Pose3 tangent [rotation, translation], right perturbations: dc = R dt - R [p_BC]x dtheta)."""
+    cov = marginals.jointMarginalCovariance([X(0), X(k)]).fullMatrix()
+    poses = [result.atPose3(X(0)), result.atPose3(X(k))]
+    c = [q.translation() + q.rotation().matrix() @ p_BC for q in poses]
+    d = float(np.linalg.norm(c[1] - c[0]))
+    u = (c[1] - c[0]) / d
+    J = np.zeros(12)
+    for j, (sign, q) in enumerate(((-1.0, poses[0]), (1.0, poses[1]))):
+        Rq = q.rotation().matrix()
+        J[6 * j:6 * j + 3] = sign * u @ (-Rq @ so3.hat(p_BC))
+        J[6 * j + 3:6 * j + 6] = sign * u @ Rq
+    return float(np.sqrt(J @ cov @ J)) / d
+
+
 def refine_window(problem: BackendProblem, cfg: OptimizeConfig, R: np.ndarray, p: np.ndarray, v: np.ndarray,
-                  bias_gyro: np.ndarray, bias_acc: np.ndarray, scale_grid=(1.0,)) -> WindowRefinement:
+                  bias_gyro: np.ndarray, bias_acc: np.ndarray, scale_grid=(1.0,), scale_keyframe: int | None = None
+                  ) -> WindowRefinement:
     """Levenberg-Marquardt on the window's graph from the states (R, p, v: the linear solve's, p[0] = 0),
     once per factor of scale_grid (positions and velocities scaled about the first keyframe); the run
     with the most vision factors triangulating, then the lowest final cost, is returned with the
-    marginal covariance of its first state.
-    `problem.initial` holds the gauge prior of the first keyframe."""
+    marginal covariance of its first state and, given scale_keyframe, the relative sigma of the metric
+    distance of that keyframe's camera centre from the first's (the scale's: ba, gravity and velocities
+    marginalised; the IMU alone determines it). `problem.initial` holds the gauge prior of the first keyframe."""
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(cfg.batch.max_iterations)
     params.setRelativeErrorTol(cfg.batch.relative_error_tol)
@@ -113,12 +135,16 @@ def refine_window(problem: BackendProblem, cfg: OptimizeConfig, R: np.ndarray, p
     marginals = gtsam.Marginals(factors, result)
     rms, valid = _reprojection_rms(vision, result, cfg.vision.sigma_px)
     bg, ba = bias_vectors(result.atConstantBias(B(0)))
+    p_BC = np.asarray(problem.camera.T_BS, float)[:3, 3]
+    scale_sigma = (float("nan") if scale_keyframe is None
+                   else _baseline_sigma(marginals, result, scale_keyframe, p_BC))
     return WindowRefinement(
         R=np.array([result.atPose3(X(i)).rotation().matrix() for i in range(n)]),
         p=np.array([result.atPose3(X(i)).translation() for i in range(n)]),
         v=np.array([result.atVector(V(i)) for i in range(n)]), bias_gyro=bg, bias_acc=ba,
         pose_cov0=marginals.marginalCovariance(X(0)), velocity_cov0=marginals.marginalCovariance(V(0)),
         cost=float(cost), initial_cost=float(initial_cost), reprojection_rms_px=rms, vision_factors=len(vision),
-        vision_factors_valid=valid, start_scale_factor=float(factor), iterations=int(iterations))
+        vision_factors_valid=valid, start_scale_factor=float(factor), iterations=int(iterations),
+        scale_sigma=scale_sigma)
 
 
