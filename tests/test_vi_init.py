@@ -179,3 +179,18 @@ def test_a_refined_scale_more_uncertain_than_allowed_is_refused():
     with pytest.raises(InputError, match="no window of 8 keyframes excites it"):
         visual_inertial_state(pre, ds.tracks, ds.camera_sensor, cfg, "tracks.csv", warn=said.append)
     assert any("of the refined window > 1 % (vi_init.refine_max_scale_sigma)" in line for line in said), said
+
+
+def test_the_whole_initialisation_with_its_refinement_is_deterministic():
+    """SfM (RANSAC seeded), bundle adjustment, alignment and the refinement's graph: the same input gives
+    the same hand-over, bit for bit (noisy 10 s circle, the default configuration)."""
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.backend.vi_initial_state import visual_inertial_state
+
+    ds, kt, pre = _simulated(duration=10.0, noise=True)
+    cfg = replace(OptimizeConfig(), init="visual-inertial")
+    a, b = (visual_inertial_state(pre, ds.tracks, ds.camera_sensor, cfg, "tracks.csv") for _ in range(2))
+    assert a.start_keyframe == b.start_keyframe and a.details["refinement"] is not None
+    for f in ("R", "v", "bias_gyro", "bias_acc", "pose_covariance", "velocity_covariance"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert a.details["scale"] == b.details["scale"]
