@@ -18,8 +18,10 @@ DATASET ?= sample_data
 OUT ?= results/$(notdir $(abspath $(DATASET)))
 DATA_ROOT ?= data
 RESULTS ?= results
-# first state of the back end: groundtruth (studies; the dataset has it) or static
-INIT ?= groundtruth
+# first state of the back end: auto (static where the IMU stands still at the first keyframe, else
+# visual-inertial; `vio optimize` prints which it used and why, run.yaml and metrics.json record it),
+# or one forced: static | visual-inertial | groundtruth (studies; the dataset must have it)
+INIT ?= auto
 # USE_DATASET_TRACKS=1: take DATASET/tracks.csv (a simulated dataset's own) and skip the front end
 USE_DATASET_TRACKS ?= 0
 ifeq ($(USE_DATASET_TRACKS),1)
@@ -43,7 +45,8 @@ help:
 	@echo "make sample-data   regenerate sample_data/ bit for bit with vio simulate"
 	@echo "make OUT=... DATASET=... track|preintegrate|optimize|evaluate   one stage (and what it needs)"
 	@echo "make -j2 sequences DATA_ROOT=... RESULTS=...   every sequence folder under DATA_ROOT, then vio report"
-	@echo "  (USE_DATASET_TRACKS=1: a simulated dataset's own tracks.csv instead of the front end; INIT=static)"
+	@echo "  (USE_DATASET_TRACKS=1: a simulated dataset's own tracks.csv instead of the front end;"
+	@echo "   INIT=auto (default: static on a still start, else visual-inertial) | static | visual-inertial | groundtruth)"
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)

@@ -6,8 +6,9 @@
 solver: isam2            # isam2 (one update per keyframe, full smoothing) | batch (Levenberg-Marquardt)
                          # | fixed-lag (iSAM2 over the last fixed_lag.lag_s seconds, older keyframes marginalised)
 imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
-init: groundtruth        # groundtruth (dataset's GT at the first keyframe) | static (still period at the start)
-                         # | visual-inertial (moving start: SfM + IMU alignment, section vi_init)
+init: groundtruth        # groundtruth (dataset's GT at the first keyframe; studies) | static (still period at
+                         # the start) | visual-inertial (moving start: SfM + IMU alignment, section vi_init)
+                         # | auto (static where the IMU is still at the first keyframe, else visual-inertial)
 imu_only: false          # accept tracks that make no vision factor (an IMU-only estimate); else refused
 integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
 
@@ -17,6 +18,8 @@ prior:                   # first state; yaw and position are unobservable, only 
   velocity_sigma: 0.01   # m/s
   bias_gyro_sigma: 0.005 # rad/s
   bias_acc_sigma: 0.1    # m/s^2
+  static_tilt_sigma: 0.02  # rad, roll/pitch instead of rotation_sigma after --init static (the unknown acc
+                         # bias tilts the still period's gravity by |b_a| / g)
 
 vision:                  # SmartProjectionPoseFactorCal3_S2 per track, body_P_sensor = cam0 T_BS
   sigma_px: 1.0

@@ -25,8 +25,10 @@ def test_make_sequences_runs_each_sequence_then_reports(tmp_path):
         res = _run(vio + ["simulate", "-o", str(root / name), "--duration", "5", "--seed", str(seed),
                           "--set", f"trajectory.preset={preset}"])
         assert res.returncode == 0, res.stderr[-2000:]
+    # INIT=groundtruth: this is about make's mechanics (parallel sequences, staleness, the report), on
+    # 5 s moving starts, shorter than a visual-inertial initialisation likes
     make = ["make", "--no-print-directory", "-j2", "sequences", f"DATA_ROOT={root}", f"RESULTS={results}",
-            "USE_DATASET_TRACKS=1", f"VIO={' '.join(vio)}"]
+            "USE_DATASET_TRACKS=1", "INIT=groundtruth", f"VIO={' '.join(vio)}"]
     res = _run(make)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     for name in ("seqA", "seqB"):
@@ -79,7 +81,7 @@ def test_makefile_rules_follow_the_stage_graph(tmp_path, use_dataset_tracks):
     cfg = load_config(PipelineConfig, REPO / "configs" / "pipeline.yaml")
     planned = plan_stages(sample, out, cfg, REPO / "configs", use_dataset_tracks=use_dataset_tracks)
     rules = _make_rules(OUT=out, DATASET=sample, CONFIGS=REPO / "configs",
-                        USE_DATASET_TRACKS=int(use_dataset_tracks), INIT="groundtruth")
+                        USE_DATASET_TRACKS=int(use_dataset_tracks))  # INIT: the default, auto, as vio run
     target_of = {str(out / name): str(out / s.target) for s in STAGES for name in s.writes}
     assert [s.name for s in planned] == (["preintegrate", "optimize", "evaluate"] if use_dataset_tracks
                                          else ["track", "preintegrate", "optimize", "evaluate"])

@@ -107,8 +107,8 @@ def test_dataset_tracks_skip_front_end_and_no_groundtruth_skips_evaluate(tmp_pat
     stages = plan_stages(ds, out, cfg, None, use_dataset_tracks=True)
     assert [s.name for s in stages] == ["preintegrate", "optimize"]
     assert stages[0].params["keyframes"] == str(ds / "tracks.csv") and ds / "tracks.csv" in stages[0].inputs
-    # without ground truth the back end must start from a static period
-    assert stages[1].params["init"] == "static"
+    # the optimize stage decides (static on a still start, else visual-inertial), ground truth or not
+    assert stages[1].params["init"] == "auto"
     rec = Recorder()
     result = run_pipeline(ds, out, cfg, None, rec, use_dataset_tracks=True)
     assert {o.name: o.status for o in result.outcomes} == {

@@ -10,6 +10,9 @@ from vio_cli.imu.config import StaticInitConfig  # the still-period detection, s
 
 ImuFactorKind = Literal["ours", "gtsam"]
 InitSource = Literal["groundtruth", "static", "visual-inertial"]
+# what --init accepts: a source, or auto (static on a still start, else visual-inertial:
+# backend.initialisation.choose_init; never the ground truth)
+InitRequest = Literal["auto", "groundtruth", "static", "visual-inertial"]
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,12 @@ class PriorConfig:
     velocity_sigma: float = 1e-2  # m/s
     bias_gyro_sigma: float = 5e-3  # rad/s
     bias_acc_sigma: float = 0.1  # m/s^2
+    # rad; roll and pitch sigma (world axes) when the first state comes from a still period (--init static):
+    # the accelerometer bias, kept at 0 there, tilts the measured gravity by |b_a,horizontal| / g, which a
+    # still IMU cannot tell from a tilt. Held at rotation_sigma instead, the real IMU's bias has nowhere to
+    # go (EuRoC V1_02 with synthetic tracks: ATE 0.21 m; 0.015-0.05 rad: 0.052 m, that of the ground-truth
+    # start; 0.01 rad: 0.87 m)
+    static_tilt_sigma: float = 0.02
 
     def validate(self) -> None:
         for k, v in self.__dict__.items():
@@ -347,7 +356,9 @@ class OptimizeConfig:
     # "ours": gtsam.CustomFactor on vio_cli.imu.factor_math (eq. 45, App. C) from the .npz;
     # "gtsam": GTSAM's native ImuFactor integrated from the dataset's raw samples
     imu_factor: ImuFactorKind = "ours"
-    init: InitSource = "groundtruth"
+    # first state: groundtruth (studies) | static | visual-inertial | auto (static on a still start,
+    # else visual-inertial, decided from the IMU at the first keyframe)
+    init: InitRequest = "groundtruth"
     # allow a problem without any vision factor (an IMU-only estimate); otherwise such input is refused
     imu_only: bool = False
     # GTSAM ImuFactor only: covariance of the position integration (small: our model has none)

@@ -1,5 +1,6 @@
 """The first keyframe's state: from the ground truth (studies), from a still period (--init static),
-or from the visual-inertial initialiser (--init visual-inertial, backend.vi_init: a moving start)."""
+or from the visual-inertial initialiser (--init visual-inertial, backend.vi_init: a moving start);
+--init auto chooses between the last two from the IMU (`choose_init`)."""
 
 from __future__ import annotations
 
@@ -33,6 +34,9 @@ class InitialState:
     velocity_covariance: np.ndarray | None = None
     start_keyframe: int = 0  # index of this keyframe among the tracks' keyframes (earlier ones dropped)
     details: dict | None = None  # what the initialiser found (run.yaml)
+    requested: str | None = None  # the --init asked for ("auto" when choose_init picked `source`)
+    reason: str = ""  # why `source` was used (auto: what choose_init saw)
+    seconds: float = 0.0  # wall-clock time the initialisation took
 
 
 def groundtruth_state(gt: GroundTruth, t_ns: int, path: str | Path | None = None) -> InitialState:
@@ -44,10 +48,13 @@ def groundtruth_state(gt: GroundTruth, t_ns: int, path: str | Path | None = None
     return InitialState(int(t_ns), at.R[0], at.p[0], at.v[0], at.bg[0], at.ba[0], "groundtruth")
 
 
-def static_state(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | Path | None = None) -> InitialState:
+def static_state(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | Path | None = None,
+                 prior_sigmas: tuple[float, float, float] | None = None) -> InitialState:
     """Roll, pitch and gyro bias from the still period around t_ns; yaw, position, velocity 0.
 
-    The accelerometer bias is left at 0: at rest it is indistinguishable from a tilt.
+    The accelerometer bias is left at 0: at rest it is indistinguishable from a tilt. prior_sigmas
+    (tilt, yaw, position): the prior's pose covariance, roll and pitch as loose as that tilt (world
+    axes; None: the config's prior sigmas).
     """
     try:
         i0, i1 = still_period(imu, t_ns, cfg, path)
@@ -57,17 +64,40 @@ def static_state(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | 
                                f"(or --init groundtruth)") from None
     t = imu.t_ns
     acc_mean = imu.acc[i0:i1].mean(axis=0)
-    return InitialState(int(t_ns), gravity_aligned_rotation(acc_mean), np.zeros(3), np.zeros(3),
-                        imu.gyro[i0:i1].mean(axis=0), np.zeros(3), "static", int(t[i0]), int(t[i1 - 1]))
+    R = gravity_aligned_rotation(acc_mean)
+    pose_cov = None
+    if prior_sigmas is not None:
+        tilt, yaw, position = prior_sigmas
+        pose_cov = np.zeros((6, 6))  # Pose3 tangent: rotation about the body axes (R^T cov_W R), position
+        pose_cov[:3, :3] = R.T @ np.diag([tilt**2, tilt**2, yaw**2]) @ R
+        pose_cov[3:, 3:] = position**2 * np.eye(3)
+    return InitialState(int(t_ns), R, np.zeros(3), np.zeros(3), imu.gyro[i0:i1].mean(axis=0), np.zeros(3), "static",
+                        int(t[i0]), int(t[i1 - 1]), pose_covariance=pose_cov)
 
 
 def is_still_at(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig) -> bool:
-    """Whether the IMU stands still around t_ns (what --init static needs; `init: auto` asks)."""
+    """Whether the IMU stands still around t_ns (what --init static needs)."""
+    return choose_init(imu, t_ns, cfg).method == "static"
+
+
+@dataclass(frozen=True)
+class InitChoice:
+    method: str  # "static" | "visual-inertial"
+    reason: str  # one line: what the IMU showed around the first keyframe
+
+
+def choose_init(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig) -> InitChoice:
+    """--init auto: static where the IMU stands still around the first keyframe t_ns (the still period
+    --init static takes roll, pitch and the gyro bias from: every EuRoC sequence starts so), else
+    visual-inertial (a moving start). Never the ground truth: that is asked for explicitly (studies),
+    so that the figures a user sees are those of an estimator that was told nothing."""
     try:
-        still_period(imu, t_ns, cfg)
-    except InputError:
-        return False
-    return True
+        i0, i1 = still_period(imu, t_ns, cfg)
+    except InputError as exc:
+        return InitChoice("visual-inertial", f"moving start: {exc.problem}")
+    duration = (imu.t_ns[i1 - 1] - imu.t_ns[i0]) * 1e-9
+    return InitChoice("static", f"still start: the IMU stands still for {duration:.2f} s "
+                                f"(>= static_init.min_duration_s = {cfg.min_duration_s} s) around the first keyframe")
 
 
 def initialisation_errors(initial: InitialState, gt: GroundTruth, T_BC: np.ndarray | None = None) -> dict | None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from vio_cli.backend.config import InitSource
+from vio_cli.backend.config import InitRequest
 from vio_cli.evaluation.config import AlignmentMethod
 
 
@@ -20,7 +20,9 @@ class PipelineConfig:
     # bias the preintegration linearises about: zero (the back end estimates it and
     # corrects to first order, eq. 44), or the ground truth's (studies only)
     preintegration_bias: Literal["zero", "groundtruth"] = "zero"
-    # first state of the back end: groundtruth where the dataset has it, else static
-    init: Literal["auto", InitSource] = "auto"
+    # first state of the back end: auto = static where the IMU stands still at the first keyframe,
+    # else visual-inertial (decided by the optimize stage: backend.initialisation.choose_init); the
+    # ground truth only when asked for (groundtruth: studies)
+    init: InitRequest = "auto"
     # alignment for `vio evaluate`
     align: AlignmentMethod = "posyaw"

@@ -48,6 +48,6 @@ def dataset_parts(stage: StageSpec, *, preintegration_bias: str = "zero", init: 
     if stage is PREINTEGRATE and preintegration_bias == "groundtruth":
         extra = ("groundtruth",)
     if stage is OPTIMIZE:
-        extra = (("imu",) if init == "static" or imu_factor == "gtsam" else ()) + \
+        extra = (("imu",) if init in ("static", "auto") or imu_factor == "gtsam" else ()) + \
                 (("groundtruth",) if init == "groundtruth" else ())
     return stage.dataset_parts + extra

@@ -10,13 +10,13 @@ vio_cli.io.optimize_outputs, renamed into place together.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
-from vio_cli.backend.initialisation import groundtruth_state, initialisation_errors, static_state
+from vio_cli.backend.initialisation import choose_init, groundtruth_state, initialisation_errors, static_state
 from vio_cli.backend.optimize import optimize
 from vio_cli.backend.problem import BackendProblem, keyframe_times, starting_at
 from vio_cli.backend.vi_initial_state import visual_inertial_state
@@ -34,9 +34,11 @@ from vio_cli.pipeline.hooks import SILENT, Hooks
 
 def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | Path,
                  cfg: OptimizeConfig, hooks: Hooks = SILENT) -> tuple[BackendProblem, dict[str, Path]]:
-    """The BackendProblem and the input files it was read from (for checksums). With --init
-    visual-inertial the problem starts at the first keyframe of the window the initialiser accepted
-    (the keyframes before it are left out)."""
+    """The BackendProblem and the input files it was read from (for checksums). --init auto takes
+    static or visual-inertial as backend.initialisation.choose_init says from the IMU at the first
+    keyframe; the initial state records what was asked for, what was used and why, and how long it
+    took. With visual-inertial the problem starts at the first keyframe of the window the initialiser
+    accepted (the keyframes before it are left out)."""
     ds = open_dataset(dataset)
     pre = load_preintegrated(preintegrated)
     kf_t = keyframe_times(pre, str(preintegrated))
@@ -53,21 +55,34 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     camera = ds.camera_sensor()
     inputs = {"preintegrated": Path(preintegrated), "tracks": Path(tracks), "cam0_sensor": ds.file("camera_sensor")}
     imu = None
-    if cfg.imu_factor == "gtsam" or cfg.init == "static":
+    if cfg.imu_factor == "gtsam" or cfg.init in ("static", "auto"):
         imu = ds.imu()
         inputs["imu0"] = ds.file("imu")
-    if cfg.init == "groundtruth":
+    started = time.perf_counter()
+    method, reason = cfg.init, f"--init {cfg.init} asked for"
+    if cfg.init == "auto":
+        choice = choose_init(imu, int(kf_t[0]), cfg.static_init)
+        method, reason = choice.method, choice.reason
+    if method == "groundtruth":
         gt_file = ds.file("groundtruth")
         if not ds.has_groundtruth():
             raise InputError(gt_file, "--init groundtruth needs the dataset's ground truth (file not found); "
-                                      "use --init static for a recording that starts still")
+                                      "use --init auto (static on a still start, else visual-inertial)")
         initial = groundtruth_state(ds.groundtruth(), int(kf_t[0]), gt_file)
         inputs["groundtruth"] = gt_file
-    elif cfg.init == "static":
-        initial = static_state(imu, int(kf_t[0]), cfg.static_init, ds.file("imu"))
+    elif method == "static":
+        prior = cfg.prior
+        initial = static_state(imu, int(kf_t[0]), cfg.static_init, ds.file("imu"),
+                               (prior.static_tilt_sigma, min(prior.rotation_sigma), prior.position_sigma))
     else:
-        initial = visual_inertial_state(pre, trk, camera, cfg, tracks, hooks.warn)
+        try:
+            initial = visual_inertial_state(pre, trk, camera, cfg, tracks, hooks.warn)
+        except InputError as exc:
+            if cfg.init != "auto":
+                raise
+            raise InputError(exc.path, f"--init auto chose visual-inertial ({reason}); {exc.problem}") from None
         pre, trk = starting_at(pre, trk, initial.start_keyframe)
+    initial = replace(initial, requested=cfg.init, reason=reason, seconds=time.perf_counter() - started)
     problem = BackendProblem(pre=pre, tracks=trk, camera=camera, noise=ImuNoise.from_array(pre.noise),
                              initial=initial, imu=imu, pre_path=str(preintegrated), tracks_path=str(tracks))
     return problem, inputs
@@ -77,7 +92,8 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
              res: OptimizeResult) -> dict:
     """The contents of run.yaml: the config, versions, checksums of the inputs, the first state, counts."""
     init = problem.initial
-    initial_state = {"source": init.source, "t_ns": init.t_ns, "start_keyframe": init.start_keyframe,
+    initial_state = {"requested": init.requested, "source": init.source, "reason": init.reason,
+                     "t_ns": init.t_ns, "start_keyframe": init.start_keyframe,
                      "still_from_ns": init.still_from_ns, "still_to_ns": init.still_to_ns,
                      "R_WB": [[float(x) for x in row] for row in init.R],
                      "gravity_body": [float(x) for x in init.R.T @ np.asarray(problem.pre.gravity, float)],
@@ -86,6 +102,8 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
                      "bias_acc": [float(x) for x in init.bias_acc]}
     if init.details:
         initial_state.update(init.details)
+    # the initialisation's own wall-clock time (the initialiser's details count its windows' only)
+    initial_state["seconds"] = float(init.seconds)
     ds = open_dataset(dataset)
     if init.source != "groundtruth" and ds.has_groundtruth():
         errors = initialisation_errors(init, ds.groundtruth(), problem.camera.T_BS)
@@ -119,7 +137,8 @@ class OptimizeRun:
     def describe(self) -> str:
         init = self.run_info["initial_state"]
         start = f" from keyframe {init['start_keyframe']}" if init.get("start_keyframe") else ""
-        return (f"init {init['source']}{start}; "
+        chosen = f" (auto: {init['reason']})" if init.get("requested") == "auto" else ""
+        return (f"init {init['source']}{start} in {init['seconds']:.1f} s{chosen}; "
                 f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
                 f"median update {self.run_info['median_update_ms']:.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}")

@@ -139,7 +139,9 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
     plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, preintegrate, tracks,
          preintegration_bias=cfg.preintegration_bias)
 
-    init = cfg.init if cfg.init != "auto" else ("groundtruth" if has_gt else "static")
+    # auto is decided by the optimize stage, from the IMU at the first keyframe (choose_init): still ->
+    # static, moving -> visual-inertial; the ground truth is used only when the config asks for it
+    init = cfg.init
     path = _config_file(cfg_dir, cfg.optimize)
     opt_cfg = load_config(OptimizeConfig, path, [f"init={init}"])
 

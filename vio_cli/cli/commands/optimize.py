@@ -28,8 +28,9 @@ from vio_cli.config import load_config
 @click.option("--imu-factor", "imu_factor", type=click.Choice(choices(OptimizeConfig, "imu_factor")), default=None,
               help="Our eq. 45 factor from the .npz, or GTSAM's ImuFactor from the raw samples. [config: imu_factor]")
 @click.option("--init", "init", type=click.Choice(choices(OptimizeConfig, "init")), default=None,
-              help="First state from the ground truth, from a still period at the start, or from the tracks and "
-                   "the IMU over the first keyframes (visual-inertial: a moving start). [config: init]")
+              help="First state from the ground truth (studies), from a still period at the start, from the tracks "
+                   "and the IMU over the first keyframes (visual-inertial: a moving start), or auto: static where "
+                   "the IMU stands still at the first keyframe, else visual-inertial. [config: init]")
 @click.option("--imu-only", "imu_only", is_flag=True, default=None,
               help="Accept tracks that make no vision factor (an IMU-only estimate); refused otherwise. "
                    "[config: imu_only]")
