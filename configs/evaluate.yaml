@@ -20,7 +20,8 @@ relative_error:          # the odometry metric of the paper's Fig. 15 (rpg_traje
   align: posyaw          # posyaw | se3: how each sub-trajectory is aligned at its start
 nees:                    # eq. 56-58, when covariance.csv is present
   tail_probability: 0.025     # per tail of the chi-square acceptance region
-  align: none            # none: estimate as given (simulation); same: after the ATE alignment
+  align: auto            # none: estimate as given (simulation); same: after the ATE alignment; auto: same
+                         # for a run that did not start from the ground truth (its own world frame), else none
 plots:
   enabled: true
   dpi: 110

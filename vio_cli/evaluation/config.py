@@ -67,8 +67,10 @@ class NeesConfig:
     # 0.025 gives [5.08, 7.00] for 6 DoF and 50 runs, the paper's [5.0, 7.0]
     tail_probability: float = 0.025
     # none: errors of the estimate as given (it shares the ground truth's world frame, as a
-    # simulation run anchored at the true first pose); same: after the ATE alignment
-    align: Literal["none", "same"] = "none"
+    # simulation run anchored at the true first pose); same: after the ATE alignment; auto: same for
+    # a `vio optimize` run that did not start from the ground truth (run.yaml's initial_state: static
+    # or visual-inertial estimate their own world frame, yaw and position unobservable), else none
+    align: Literal["auto", "none", "same"] = "auto"
 
     def validate(self) -> None:
         if not 0 < self.tail_probability < 0.5:

@@ -24,6 +24,7 @@ class Estimate:
     covariance_poses: PoseTrajectory3D | None = None
     timing: UpdateTimes | None = None
     notes: tuple[str, ...] = ()  # what the reader detected (e.g. nanosecond timestamps)
+    initial_state: dict | None = None  # how a `vio optimize` run started (its run.yaml's initial_state)
 
 
 @dataclass(frozen=True, eq=False)

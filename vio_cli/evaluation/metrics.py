@@ -15,6 +15,7 @@ from vio_cli.evaluation.alignment import Alignment, fit_alignment
 from vio_cli.evaluation.association import Association, associate
 from vio_cli.evaluation.config import EvaluateConfig
 from vio_cli.evaluation.data import Estimate, GroundTruthTrajectory, rotations
+from vio_cli.evaluation.initialisation import initialisation_metrics
 from vio_cli.evaluation.nees import BLOCKS, acceptance_band, average_nees, dof, nees, pose_errors
 from vio_cli.evaluation.relative import relative_error_summary, relative_errors, segment_lengths
 from vio_cli.evaluation.rpe import rpe_metrics
@@ -68,6 +69,16 @@ def _unique_labels(labels: list[str]) -> list[str]:
     return out
 
 
+def nees_alignment(est: Estimate, options: EvaluateConfig) -> str:
+    """nees.align, with auto resolved: an estimate that started from anything but the ground truth
+    (static, visual-inertial) is in its own world frame (yaw and position are unobservable), so its
+    errors are taken after the ATE alignment."""
+    if options.nees.align != "auto":
+        return options.nees.align
+    source = (est.initial_state or {}).get("source")
+    return "same" if source not in (None, "groundtruth") else "none"
+
+
 def _consistency(est: Estimate, pair: Association, alignment: Alignment, options: EvaluateConfig) -> Consistency | None:
     cov = est.covariances
     if cov is None:
@@ -80,7 +91,7 @@ def _consistency(est: Estimate, pair: Association, alignment: Alignment, options
         traj, ids_e = est.covariance_poses, ids_c
     else:
         traj, ids_e = pair.est, ids_p
-    traj = alignment.apply(traj) if options.nees.align == "same" else traj
+    traj = alignment.apply(traj) if nees_alignment(est, options) == "same" else traj
     R_e, p_e = rotations(traj)[ids_e], traj.positions_xyz[ids_e]
     R_g, p_g = rotations(pair.gt)[ids_p], pair.gt.positions_xyz[ids_p]
     err = pose_errors(R_e, p_e, R_g, p_g)
@@ -128,10 +139,11 @@ def _evaluate_one(est: Estimate, label: str, gt: GroundTruthTrajectory, lengths:
                            options.rpe.all_pairs),
         "relative_errors": [relative_error_summary(s) for s in segs],
         "relative_error_align": options.relative_error.align,
-        "nees": None if cons is None else {"num_keyframes": int(len(cons.t_s)), "align": options.nees.align,
+        "nees": None if cons is None else {"num_keyframes": int(len(cons.t_s)), "align": nees_alignment(est, options),
                                            **_nees_metrics(cons.nees, 1, options.nees.tail_probability)},
         "state_errors": None,
         "timing": None if est.timing is None else timing_metrics(est.timing),
+        "initialisation": initialisation_metrics(est.initial_state),
         "notes": list(est.notes),
     }
     if pair.num_unmatched:

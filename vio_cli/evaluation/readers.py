@@ -58,12 +58,13 @@ def _states_trajectory(states, name: str):
 def load_estimate(path: str | Path, label: str | None = None) -> Estimate:
     """An estimate from a TUM file, a EuRoC-format CSV, or a `vio optimize` output folder."""
     path = Path(path)
-    states = covariances = poses = timing = None
+    states = covariances = poses = timing = initial_state = None
     if path.is_dir():
         name = label or path.name
         outputs = read_optimize_outputs(path)
         traj, notes = _evo_trajectory(outputs.trajectory, path, name)
         states, covariances, timing = outputs.states, outputs.covariance, outputs.timing
+        initial_state = outputs.initial_state
         if outputs.covariance_poses is not None:
             poses, _ = _evo_trajectory(outputs.covariance_poses, path, name)
     elif not path.exists():
@@ -78,7 +79,7 @@ def load_estimate(path: str | Path, label: str | None = None) -> Estimate:
     if traj.num_poses < 2:
         raise InputError(path, f"needs at least 2 poses, found {traj.num_poses}")
     return Estimate(trajectory=traj, label=name, source=str(path), states=states, covariances=covariances,
-                    covariance_poses=poses, timing=timing, notes=notes)
+                    covariance_poses=poses, timing=timing, notes=notes, initial_state=initial_state)
 
 
 def load_groundtruth(path) -> GroundTruthTrajectory:

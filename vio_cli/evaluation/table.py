@@ -64,6 +64,25 @@ def metrics_tables(metrics: dict) -> list[Table]:
                        f"{100 * e['fraction_below']:.0f}%")
         tables.append(at)
 
+    started = [(lab, m["initialisation"]) for lab, m in estimates.items() if m.get("initialisation")]
+    if started:
+        it = Table(title="initialisation (errors against the ground truth at the start keyframe)")
+        it.add_column("estimate", no_wrap=True)
+        for col in ("init", "start keyframe", "time [s]", "gravity [deg]", "scale [%]", "velocity [m/s]",
+                    "bg [rad/s]", "ba [m/s2]"):
+            it.add_column(col, justify="right")
+        for lab, init in started:
+            err = init["errors_vs_groundtruth"] or {}
+            used = init["method"] if init["requested"] in (None, init["method"]) else \
+                f"{init['requested']} -> {init['method']}"
+            it.add_row(lab, used, str(init["start_keyframe"]), _f(init["seconds"], ".2f"),
+                       _f(err.get("gravity_direction_error_deg"), ".3f"), _f(err.get("scale_error_percent"), ".2f"),
+                       _f(err.get("velocity_error_m_s"), ".3f"), _f(err.get("bias_gyro_error"), ".2g"),
+                       _f(err.get("bias_acc_error"), ".2g"))
+        reasons = [f"{lab}: {init['reason']}" for lab, init in started if init.get("reason")]
+        it.caption = "; ".join(reasons)
+        tables.append(it)
+
     extra = [(lab, m) for lab, m in estimates.items() if m["state_errors"] or m["timing"]]
     if extra:
         st = Table(title="states and timing")

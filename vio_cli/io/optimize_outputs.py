@@ -11,7 +11,10 @@ trajectory_newest.tum    the pose estimates that covariance.csv belongs to: each
                          right after the update that added it (`vio evaluate` pairs the two for NEES)
 covariance_smoothed.csv  (optional) the final smoothed marginals, same format, belonging to trajectory.tum
 timing.csv               `keyframe,timestamp_ns,num_factors,update_ms` per solver update
-run.yaml                 config, versions, sha256 of the inputs, counts
+run.yaml                 config, versions, sha256 of the inputs, counts, and `initial_state`: the
+                         initialisation asked for (`requested`) and used (`source`), why (`reason`), its
+                         keyframe (`start_keyframe`, `t_ns`), time (`seconds`), gravity, velocity,
+                         biases (visual-inertial: scale and more), errors against the ground truth
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from vio_cli.io.atomic import atomic_write_texts, ensure_output_dir
 from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import format_groundtruth_csv, read_groundtruth_csv
+from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 from vio_cli.io.tum import format_tum, read_tum
 
 TRAJECTORY_FILE = "trajectory.tum"
@@ -98,6 +102,16 @@ class OptimizeOutputs:
     covariance: PoseCovariances | None = None
     covariance_poses: Trajectory | None = None  # the poses covariance.csv belongs to (trajectory_newest.tum)
     timing: UpdateTimes | None = None
+    initial_state: dict | None = None  # run.yaml's initial_state (how the estimate started)
+
+
+def read_initial_state(path: str | Path) -> dict | None:
+    """run.yaml's `initial_state` mapping (None when the file has none: an older run, another tool)."""
+    doc = parse_yaml_mapping(read_input_text(path), path)
+    init = doc.get("initial_state")
+    if init is not None and not isinstance(init, dict):
+        raise InputError(path, "initial_state is not a mapping")
+    return init or None
 
 
 def read_covariance_csv(path: str | Path) -> PoseCovariances:
@@ -156,5 +170,6 @@ def read_optimize_outputs(folder: str | Path) -> OptimizeOutputs:
                                                                  f"{len(t_cov)} times of {COVARIANCE_FILE} beside it")
     if (folder / TIMING_FILE).is_file():
         timing = read_timing_csv(folder / TIMING_FILE)
+    initial_state = read_initial_state(folder / RUN_FILE) if (folder / RUN_FILE).is_file() else None
     return OptimizeOutputs(trajectory=read_tum(folder / TRAJECTORY_FILE), states=states, covariance=covariance,
-                           covariance_poses=poses, timing=timing)
+                           covariance_poses=poses, timing=timing, initial_state=initial_state)

@@ -75,6 +75,19 @@ def _relative_median_percent(m: dict, length_m: float | None, index: int | None)
     return (seg.get("trans_percent") or {}).get("median")
 
 
+def _init_used(m: dict) -> str | None:
+    """The initialisation the run used, with its start keyframe when it waited (visual-inertial)."""
+    init = m.get("initialisation")
+    if not init:
+        return None
+    start = init.get("start_keyframe") or 0
+    return str(init["method"]) + (f"@{start}" if start else "")
+
+
+# columns whose values are text, not numbers
+TEXT_COLUMNS = ("init",)
+
+
 def report_columns(lengths_m: list[float]) -> list[tuple[str, callable]]:
     """(header, value getter) for every column of one method."""
     cols = [("ATE [m]", lambda m: m.get("ate_trans_rmse_m")),
@@ -85,6 +98,7 @@ def report_columns(lengths_m: list[float]) -> list[tuple[str, callable]]:
     else:
         cols.append(("RE mid [%]", lambda m: _relative_median_percent(m, None, None)))
     cols.append(("update [ms]", lambda m: ((m.get("timing") or {}).get("update_ms") or {}).get("median")))
+    cols.append(("init", _init_used))  # how the run started: static, visual-inertial@k, groundtruth
     return cols
 
 
@@ -105,6 +119,9 @@ def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[li
                     v = None if m is None else get(m)
                 except (AttributeError, TypeError, KeyError, IndexError):
                     v = "malformed"
+                if name in TEXT_COLUMNS:
+                    row.append("-" if v is None else str(v))
+                    continue
                 if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
                     raise InputError(None, f"{seq} ({meth}): metrics.json value for '{name}' is not a number: {v!r}")
                 row.append("-" if v is None else f"{v:.4g}")
@@ -113,7 +130,8 @@ def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[li
 
 
 def to_markdown(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    align = ["---" if h.split(": ")[-1] in TEXT_COLUMNS else "---:" for h in header[1:]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + align) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
@@ -149,6 +167,18 @@ def accuracy_rows(metrics: dict) -> list[tuple[str, str]]:
         upd = ((m.get("timing") or {}).get("update_ms") or {}).get("median")
         if upd is not None:
             out.append((prefix + "update time, median [ms]", f"{upd:.2f}"))
+        init = m.get("initialisation")
+        if init:
+            asked = f"{init['requested']} -> " if init.get("requested") not in (None, init["method"]) else ""
+            took = f", {init['seconds']:.1f} s" if init.get("seconds") is not None else ""
+            out.append((prefix + "initialisation", f"{asked}{init['method']} at keyframe "
+                                                   f"{init.get('start_keyframe') or 0}{took}"))
+            for key, name, fmt in (("gravity_direction_error_deg", "init gravity direction error [deg]", "{:.3f}"),
+                                   ("scale_error_percent", "init scale error [%]", "{:.2f}"),
+                                   ("velocity_error_m_s", "init velocity error [m/s]", "{:.3f}")):
+                value = (init.get("errors_vs_groundtruth") or {}).get(key)
+                if value is not None:
+                    out.append((prefix + name, fmt.format(value)))
     return out
 
 
