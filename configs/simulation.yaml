@@ -18,7 +18,7 @@ trajectory:
     vertical_amplitude: 0.3
     vertical_cycles_per_loop: 1.0
   hover:                   # small motion about the centre, facing a wall
-    amplitude: 0.15        # m per axis
+    amplitude: 0.15        # m per axis; 0: rotation only (no translation of the body origin)
     frequency_hz: 0.25
     yaw_deg: 0.0
     yaw_amplitude_deg: 10.0

@@ -260,11 +260,16 @@ def test_tumvi_mocap_groundtruth(tmp_path):
     assert metrics["ate_trans_rmse_m"] < 1e-9
 
 
+# these runs are about the bag readers and writers, not the initialisation: started from the ground truth
+# (vio run's default, auto, takes the visual-inertial initialiser on the sample's moving start: slower)
+GROUNDTRUTH_INIT = ("--set", "init=groundtruth")
+
+
 @pytest.fixture(scope="module")
 def sample_results(tmp_path_factory) -> Path:
     """The sample's estimate: `vio run` on sample_data (track, preintegrate, optimize, evaluate)."""
     out = tmp_path_factory.mktemp("sample_results")
-    res = _vio("run", SAMPLE, "-o", out)
+    res = _vio("run", SAMPLE, "-o", out, *GROUNDTRUTH_INIT)
     assert res.exit_code == 0, res.output
     return out
 
@@ -329,7 +334,7 @@ def test_run_on_bag_equals_run_on_converted_folder(bags, sample_results, tmp_pat
     assert _vio("convert", bags["mcap"], "-o", converted).exit_code == 0
     ates = {}
     for source, name in ((bags["mcap"], "bag"), (converted, "folder")):
-        res = _vio("run", source, "-o", tmp_path / name)
+        res = _vio("run", source, "-o", tmp_path / name, *GROUNDTRUTH_INIT)
         assert res.exit_code == 0, res.output
         ates[name] = json.loads((tmp_path / name / "evaluation" / "metrics.json").read_text())["ate_trans_rmse_m"]
     assert ates["bag"] == pytest.approx(ates["folder"], rel=1e-9, abs=0)

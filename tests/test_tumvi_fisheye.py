@@ -1,7 +1,7 @@
 """A rendered fisheye sequence laid out as a TUM-VI folder (512x512 equidistant cam0, ground truth only
-in mav0/mocap0/data.csv: marker poses, no velocity, no biases) runs end to end through `vio run`, whose
-`init: auto` starts from that mocap ground truth, with the ATE of the same render with its EuRoC ground
-truth."""
+in mav0/mocap0/data.csv: marker poses, no velocity, no biases) runs end to end through `vio run`, which
+with `init: groundtruth` starts from that mocap ground truth, with the ATE of the same render with its
+EuRoC ground truth."""
 
 from __future__ import annotations
 
@@ -57,8 +57,10 @@ def test_rendered_fisheye_tumvi_folder_runs_end_to_end(tmp_path):
     truth = open_dataset(render).groundtruth()
     assert np.abs(gt.p - truth.p).max() < 1e-8 and np.abs(gt.v[1:-1] - truth.v[1:-1]).max() < 0.01
 
-    _vio("run", render, "-o", tmp_path / "run_euroc")
-    _vio("run", tumvi, "-o", tmp_path / "run_tumvi")
+    # init groundtruth (asked for: vio run's auto would initialise from the sensors): the ground truth of
+    # each layout is what is compared
+    _vio("run", render, "-o", tmp_path / "run_euroc", "--set", "init=groundtruth")
+    _vio("run", tumvi, "-o", tmp_path / "run_tumvi", "--set", "init=groundtruth")
     for name in ("tracks.csv", "trajectory.tum"):
         assert (tmp_path / "run_tumvi" / name).is_file()
     ate_euroc, ate_tumvi = _ate(tmp_path / "run_euroc"), _ate(tmp_path / "run_tumvi")

@@ -86,14 +86,14 @@ class FigureEightConfig:
 class HoverConfig:
     """Small motion about the centre, the camera facing a wall (yaw ~ yaw_deg)."""
 
-    amplitude: float = 0.15  # m, per axis
+    amplitude: float = 0.15  # m, per axis; 0: rotation only (yaw and the attitude wobble about the body origin)
     frequency_hz: float = 0.25
     yaw_deg: float = 0.0
     yaw_amplitude_deg: float = 10.0
 
     def validate(self) -> None:
-        _positive(self, "amplitude", "frequency_hz")
-        _non_negative(self, "yaw_amplitude_deg")
+        _positive(self, "frequency_hz")
+        _non_negative(self, "amplitude", "yaw_amplitude_deg")
 
 
 @dataclass(frozen=True)
