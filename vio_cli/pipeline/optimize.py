@@ -102,7 +102,8 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
                      "bias_acc": [float(x) for x in init.bias_acc]}
     if init.details:
         initial_state.update(init.details)
-    # the initialisation's own wall-clock time (the initialiser's details count its windows' only)
+    # the wall-clock time of the whole initialisation, the same measure for every kind (it replaces the
+    # visual-inertial details' own count, which starts after the tracks are split per keyframe)
     initial_state["seconds"] = float(init.seconds)
     ds = open_dataset(dataset)
     if init.source != "groundtruth" and ds.has_groundtruth():
