@@ -3,7 +3,9 @@
 #   vio simulate -o sample_data --config configs/sample.yaml --seed 0 --render
 # Keys not given here keep the defaults of configs/simulation.yaml.
 trajectory:
-  max_duration_s: 15.0           # the first 15 s of the 120 m circle
+  still_start_s: 2.0             # standing still first, as every EuRoC sequence starts: `init: auto`
+                                 # takes the static initialisation, as a user's run of such a recording does
+  max_duration_s: 17.0           # the still start, then the first 15 s of the 120 m circle
 camera:
   resolution: [376, 240]         # half the VI-Sensor's 752x480
   focal_length: 157.5            # 315 px scaled with the resolution (same field of view)

@@ -15,8 +15,8 @@ config:
     preset: circle
     length_m: 120.0
     duration_s: 30.0
-    max_duration_s: 15.0
-    still_start_s: 0.0
+    max_duration_s: 17.0
+    still_start_s: 2.0
     start_ramp_s: 2.0
     center:
     - 0.0

@@ -76,7 +76,7 @@ def test_round_trip_identical(bags, tmp_path, storage):
     a, b = sample.imu(), back.imu()
     assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.gyro, b.gyro) and np.array_equal(a.acc, b.acc)
     fa, fb = sample.camera_frames(), back.camera_frames()
-    assert np.array_equal(fa.t_ns, fb.t_ns) and len(fa.t_ns) == 150
+    assert np.array_equal(fa.t_ns, fb.t_ns) and len(fa.t_ns) == 170  # 17 s at 10 Hz
     for name_a, name_b in zip(fa.filenames, fb.filenames):
         pa = cv2.imread(str(fa.folder / name_a), cv2.IMREAD_UNCHANGED)
         pb = cv2.imread(str(fb.folder / name_b), cv2.IMREAD_UNCHANGED)

@@ -1,9 +1,11 @@
 """`vio run` on sample_data/: the README's main job, end to end, with an accuracy bound.
 
-The bound is set from measured values: the committed sample (15 s, 15.2 m, rendered at
-376x240) gives ATE (posyaw) 0.0371 m through track -> preintegrate -> optimize ->
-evaluate. The bound leaves 20 % for platform differences; a wrong noise model, a broken
-factor or a front-end regression moves the ATE far past it (see the tests below).
+The bound is set from measured values: the committed sample (2 s standing still, then 15 s of the
+paper's circle, 14.3 m, rendered at 376x240) gives ATE (posyaw) 0.0198 m and 0.244 deg through
+track -> preintegrate -> optimize -> evaluate, with `init: auto` taking the static initialisation
+(0.0260 m and 0.207 deg from the ground truth). The bounds leave room for platform differences; a
+wrong noise model, a broken factor or a front-end regression moves the ATE far past them (see the
+tests below).
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO / "sample_data"
-ATE_BOUND_M = 0.03  # measured 0.0201 m with the front end of issue 13 (0.0394 m before it; 0.0371 m before issue 12)
-ROT_BOUND_DEG = 0.25  # measured 0.182 deg with the front end of issue 13 (0.288 deg before it; 0.230 before issue 12)
+ATE_BOUND_M = 0.03  # measured 0.0198 m: still start, init auto -> static (0.0201 m before: moving, from the GT)
+ROT_BOUND_DEG = 0.3  # measured 0.244 deg (gravity from the still accelerometer); 0.182 deg before, from the GT
 
 
 def vio(*args, **kw) -> subprocess.CompletedProcess:

@@ -28,13 +28,13 @@ def test_sample_data_is_small_and_complete():
     size = sum(p.stat().st_size for p in SAMPLE.rglob("*") if p.is_file())
     assert size < 5_000_000
     frames = open_dataset(SAMPLE).camera_frames()
-    assert len(frames.t_ns) == 150  # 15 s at 10 Hz
+    assert len(frames.t_ns) == 170  # 17 s at 10 Hz
     assert all((frames.folder / name).is_file() for name in frames.filenames)
     cam = open_dataset(SAMPLE).camera_sensor()
     assert cam.resolution == (376, 240) and cam.intrinsics[0] == 157.5 and cam.distortion_coefficients[0] != 0
     tracks = read_tracks(SAMPLE / "tracks.csv")
-    assert np.all(np.isin(tracks.keyframe_times_ns, frames.t_ns)) and len(tracks.keyframe_times_ns) == 38
-    assert len(open_dataset(SAMPLE).imu()) == len(open_dataset(SAMPLE).groundtruth()) == 3001
+    assert np.all(np.isin(tracks.keyframe_times_ns, frames.t_ns)) and len(tracks.keyframe_times_ns) == 43
+    assert len(open_dataset(SAMPLE).imu()) == len(open_dataset(SAMPLE).groundtruth()) == 3401
 
 
 def test_regenerating_sample_data_gives_identical_bytes(tmp_path):
