@@ -16,6 +16,7 @@ from vio_cli.data import GroundTruth
 from vio_cli.geometry import so3
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 from vio_cli.io.euroc import format_groundtruth_csv
+from vio_cli.io.metrics import read_metrics_json
 from vio_cli.io.tum import format_tum
 
 N = 401
@@ -76,7 +77,10 @@ def test_known_case_outputs_values_and_plots(tmp_path):
         assert len(data) > 1000, name
         if name.endswith(".png"):
             assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    m = json.loads((out / "metrics.json").read_text())
+    # the wall-clock statistics are timing.json's (metrics.json stays byte-stable); the reader merges them
+    assert all("timing" not in e for e in json.loads((out / "metrics.json").read_text())["estimates"].values())
+    assert set(json.loads((out / "timing.json").read_text())["estimates"]) == {"fast", "slow"}
+    m = read_metrics_json(out / "metrics.json")
     assert m["labels"] == ["fast", "slow"] and m["alignment"] == "none"
     circumference = 2 * RADIUS * (N - 1) * np.sin(np.pi / (N - 1))  # chord sum of the sampled circle
     for label, offset, bg in (("fast", 0.1, 0.0005), ("slow", 0.2, 0.0)):
@@ -142,13 +146,13 @@ def test_single_estimate_metrics_at_top_level(tmp_path):
     res = CliRunner().invoke(cli, ["evaluate", str(tmp_path / "est.tum"), str(tmp_path / "gt.csv"), "-o", str(out),
                                    "--segments", "3,6", "--set", "plots.enabled=false"])
     assert res.exit_code == 0, res.output
-    m = json.loads((out / "metrics.json").read_text())
+    m = read_metrics_json(out / "metrics.json")
     assert m["alignment"] == "posyaw"  # the default; it removes the offset
     assert m["ate_trans_rmse_m"] < 1e-6 and m["num_poses"] == N
     assert m["estimates"]["est"]["ate_trans_rmse_m"] == m["ate_trans_rmse_m"]
     assert [s["length_m"] for s in m["relative_errors"]] == [3.0, 6.0]
     assert m["nees"] is None and m["timing"] is None and m["state_errors"] is None
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "timing.json"]
 
 
 def _bad_inputs(tmp_path: Path) -> dict:

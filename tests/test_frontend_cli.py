@@ -47,8 +47,12 @@ def test_track_writes_tracks_and_stats(small_dataset, tmp_path):
     assert res.exit_code == 0, res.output
     tracks = read_tracks(out)
     stats = np.genfromtxt(out.with_name("frontend_stats.csv"), delimiter=",", names=True)
-    assert list(stats.dtype.names) == ["timestamp_ns", "tracked", "new", "rejected", "is_keyframe", "time_ms",
-                                       "repeated"]
+    assert list(stats.dtype.names) == ["timestamp_ns", "tracked", "new", "rejected", "is_keyframe", "repeated"]
+    # the wall-clock time has its own file (the others are byte-identical on a re-run)
+    timing = np.genfromtxt(out.with_name("frontend_timing.csv"), delimiter=",", names=True)
+    assert list(timing.dtype.names) == ["timestamp_ns", "time_ms"]
+    np.testing.assert_array_equal(timing["timestamp_ns"], stats["timestamp_ns"])
+    assert np.all(timing["time_ms"] > 0)
     assert len(stats) == N_FRAMES
     kf_times = set(stats["timestamp_ns"][stats["is_keyframe"] == 1].astype(np.int64).tolist())
     # max gap 0.2 s at 20 Hz: keyframes every 4 frames (0, 4, 8); rows only at keyframes
@@ -60,7 +64,7 @@ def test_track_writes_tracks_and_stats(small_dataset, tmp_path):
     back = read_frontend_stats(out.with_name("frontend_stats.csv"))
     assert back.t_ns.dtype == np.int64 and set(back.t_ns[back.is_keyframe].tolist()) == kf_times
     np.testing.assert_array_equal(back.tracked, stats["tracked"])
-    np.testing.assert_allclose(back.time_ms, stats["time_ms"])
+    np.testing.assert_allclose(back.time_ms, timing["time_ms"])
 
 
 def test_missing_image_listed_in_data_csv(small_dataset, tmp_path):

@@ -28,6 +28,20 @@ def parse_vector3(value: str | None, name: str) -> tuple[float, float, float] | 
     return v
 
 
+def output_path(kind: str):
+    """A click callback for an output option: an empty path (it would write into the current folder) and, for
+    a file (`kind` "file"), a path ending in '/' (a folder) are one-line errors before any work
+    (vio_cli.io.atomic.check_output_path)."""
+    def check(ctx, param, value):
+        if value is not None:
+            from vio_cli.io.atomic import check_output_path
+
+            check_output_path(value, kind, "/".join(param.opts))
+        return value
+
+    return check
+
+
 config_option = click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
                              help="YAML config (defaults: the built-in values, as spelled out in configs/).")
 set_option = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",

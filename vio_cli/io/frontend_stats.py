@@ -1,10 +1,13 @@
-"""frontend_stats.csv, written by `vio track` beside tracks.csv: one row per processed frame,
+"""frontend_stats.csv and frontend_timing.csv, written by `vio track` beside tracks.csv, one row per
+processed frame:
 
-    timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated
+    frontend_stats.csv    timestamp_ns,tracked,new,rejected,is_keyframe,repeated
+    frontend_timing.csv   timestamp_ns,time_ms
 
-(tracks continued, features detected, tracks rejected, whether the frame became a keyframe, the
-processing time in ms, image decoding excluded, and whether the frame repeated the previous one and
-was skipped). Files without the last column (written before it existed) are read too."""
+(tracks continued, features detected, tracks rejected, whether the frame became a keyframe, whether
+it repeated the previous one and was skipped; the processing time in ms, image decoding excluded).
+The wall-clock time has a file of its own so that a re-run's other outputs are byte-identical.
+Files of earlier versions, with time_ms in frontend_stats.csv (and without `repeated`), are read too."""
 
 from __future__ import annotations
 
@@ -13,36 +16,67 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.data import FrontendStats
-from vio_cli.io.atomic import atomic_write_text
+from vio_cli.io.atomic import atomic_write_texts
 from vio_cli.io.csvtable import read_numeric_table
+from vio_cli.io.errors import InputError
 from vio_cli.io.textfile import read_input_text
 
 STATS_FILE = "frontend_stats.csv"
-STATS_HEADER = "timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated"
+TIMING_FILE = "frontend_timing.csv"
+STATS_HEADER = "timestamp_ns,tracked,new,rejected,is_keyframe,repeated"
+TIMING_HEADER = "timestamp_ns,time_ms"
+# earlier versions: the time in this file, without and with the repeated column
+_TIMED_HEADERS = {"timestamp_ns,tracked,new,rejected,is_keyframe,time_ms": 6,
+                  "timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated": 7}
 
 
 def stats_path_beside(tracks_path: str | Path) -> Path:
     return Path(tracks_path).with_name(STATS_FILE)
 
 
+def timing_path_beside(tracks_path: str | Path) -> Path:
+    return Path(tracks_path).with_name(TIMING_FILE)
+
+
 def format_frontend_stats(stats: FrontendStats) -> str:
     lines = [STATS_HEADER]
     repeated = stats.repeated if stats.repeated is not None else np.zeros(len(stats), bool)
-    for row in zip(stats.t_ns, stats.tracked, stats.new, stats.rejected, stats.is_keyframe, stats.time_ms, repeated):
-        lines.append(f"{int(row[0])},{int(row[1])},{int(row[2])},{int(row[3])},{int(row[4])},{row[5]:.3f},{int(row[6])}")
+    for row in zip(stats.t_ns, stats.tracked, stats.new, stats.rejected, stats.is_keyframe, repeated):
+        lines.append(",".join(str(int(x)) for x in row))
     return "\n".join(lines) + "\n"
 
 
+def format_frontend_timing(stats: FrontendStats) -> str:
+    return "\n".join([TIMING_HEADER] + [f"{int(t)},{ms:.3f}" for t, ms in zip(stats.t_ns, stats.time_ms)]) + "\n"
+
+
 def write_frontend_stats(path: str | Path, stats: FrontendStats) -> None:
-    atomic_write_text(path, format_frontend_stats(stats))
+    """frontend_stats.csv at `path` and frontend_timing.csv beside it (as one set)."""
+    atomic_write_texts({Path(path): format_frontend_stats(stats),
+                        Path(path).with_name(TIMING_FILE): format_frontend_timing(stats)})
 
 
 def read_frontend_stats(path: str | Path) -> FrontendStats:
-    """The columns of the file (the timing breakdown that is not written is NaN)."""
-    ncols = 7 if read_input_text(path).split("\n", 1)[0].strip() == STATS_HEADER else 6
+    """The columns of the file, time_ms from frontend_timing.csv beside it (NaN when it is not there;
+    the timing breakdown that is not written is NaN)."""
+    path = Path(path)
+    header = read_input_text(path).split("\n", 1)[0].strip()
+    ncols = _TIMED_HEADERS.get(header, 6)
     t, rest, _ = read_numeric_table(path, ncols, header_prefix="timestamp_ns")
     nan = np.full(len(t), np.nan)
+    if header in _TIMED_HEADERS:
+        time_ms = rest[:, 4].copy()
+        repeated = rest[:, 5] != 0 if ncols == 7 else None
+    else:
+        time_ms = nan.copy()
+        repeated = rest[:, 4] != 0
+        timing = path.with_name(TIMING_FILE)
+        if timing.is_file():
+            t_timing, ms, _ = read_numeric_table(timing, 2, header_prefix="timestamp_ns")
+            if not np.array_equal(t_timing, t):
+                raise InputError(timing, f"its frames are not those of {path.name}")
+            time_ms = ms[:, 0].copy()
     return FrontendStats(t_ns=t, tracked=rest[:, 0].astype(np.int64), new=rest[:, 1].astype(np.int64),
-                         rejected=rest[:, 2].astype(np.int64), is_keyframe=rest[:, 3] != 0, time_ms=rest[:, 4].copy(),
+                         rejected=rest[:, 2].astype(np.int64), is_keyframe=rest[:, 3] != 0, time_ms=time_ms,
                          detect_ms=nan, track_ms=nan, reject_ms=nan, keyframe_ms=nan, decode_ms=nan,
-                         repeated=rest[:, 5] != 0 if ncols == 7 else None)
+                         repeated=repeated)

@@ -1,5 +1,10 @@
-"""metrics.json, written by `vio evaluate` (schema vio-evaluate-metrics/1) and read by `vio report`
-and `vio run`. Non-finite numbers are written as null."""
+"""metrics.json and timing.json, written by `vio evaluate` (schemas vio-evaluate-metrics/1 and
+vio-evaluate-timing/1) and read by `vio report` and `vio run`. Non-finite numbers are written as null.
+
+The update-time statistics of each estimate (wall-clock, from a `vio optimize` folder's timing.csv)
+are timing.json's, {"schema", "estimates": {label: timing}}, so that a re-run writes metrics.json byte
+for byte; in memory, and as `read_metrics_json` returns it, each estimate's metrics hold them under
+"timing" (None without timing.csv), as metrics.json itself did before."""
 
 from __future__ import annotations
 
@@ -14,6 +19,9 @@ from vio_cli.io.textfile import read_input_text
 
 METRICS_FILE = "metrics.json"
 SCHEMA = "vio-evaluate-metrics/1"
+TIMING_FILE = "timing.json"
+TIMING_SCHEMA = "vio-evaluate-timing/1"
+TIMING_KEY = "timing"
 
 
 def _jsonable(x):
@@ -36,12 +44,41 @@ def format_metrics_json(metrics: dict) -> str:
     return json.dumps(_jsonable(metrics), indent=2) + "\n"
 
 
-def read_metrics_json(path: str | Path) -> dict:
-    path = Path(path)
+def split_timing(metrics: dict) -> tuple[dict, dict]:
+    """The content of metrics.json (every metric but the wall-clock timing) and of timing.json."""
+    estimates = metrics.get("estimates") or {}
+    timing = {"schema": TIMING_SCHEMA, "estimates": {label: m.get(TIMING_KEY) for label, m in estimates.items()}}
+    rest = {k: v for k, v in metrics.items() if k != TIMING_KEY}
+    if "estimates" in metrics:
+        rest["estimates"] = {label: {k: v for k, v in m.items() if k != TIMING_KEY} for label, m in estimates.items()}
+    return rest, timing
+
+
+def _read_json_object(path: Path, what: str) -> dict:
     try:
         doc = json.loads(read_input_text(path))
     except json.JSONDecodeError as exc:
         raise InputError(path, f"invalid JSON: {exc.msg}", line=exc.lineno) from None
     if not isinstance(doc, dict):
-        raise InputError(path, "expected a JSON object (a metrics.json written by vio evaluate)")
+        raise InputError(path, f"expected a JSON object (a {what} written by vio evaluate)")
+    return doc
+
+
+def read_metrics_json(path: str | Path) -> dict:
+    """metrics.json with each estimate's "timing" from timing.json beside it (None when that file is not
+    there; a metrics.json of an earlier version holding its timing keeps it)."""
+    path = Path(path)
+    doc = _read_json_object(path, "metrics.json")
+    estimates = doc.get("estimates")
+    timing_path = path.with_name(TIMING_FILE)
+    if not isinstance(estimates, dict) or not timing_path.is_file():
+        return doc
+    timing = _read_json_object(timing_path, TIMING_FILE).get("estimates")
+    if not isinstance(timing, dict):
+        raise InputError(timing_path, "no 'estimates' object (not a timing.json written by vio evaluate)")
+    for label, m in estimates.items():
+        if isinstance(m, dict) and TIMING_KEY not in m:
+            m[TIMING_KEY] = timing.get(label)
+    if len(estimates) == 1 and "ate_trans_rmse_m" in doc and TIMING_KEY not in doc:  # the top-level copy
+        doc[TIMING_KEY] = timing.get(next(iter(estimates)))
     return doc

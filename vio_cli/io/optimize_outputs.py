@@ -10,7 +10,8 @@ covariance.csv           `# timestamp_ns, c00..c55`, then per keyframe the 36 ro
 trajectory_newest.tum    the pose estimates that covariance.csv belongs to: each keyframe's estimate
                          right after the update that added it (`vio evaluate` pairs the two for NEES)
 covariance_smoothed.csv  (optional) the final smoothed marginals, same format, belonging to trajectory.tum
-timing.csv               `keyframe,timestamp_ns,num_factors,update_ms` per solver update
+timing.csv               `keyframe,timestamp_ns,num_factors,update_ms` per solver update (the only
+                         wall-clock file: a re-run rewrites the others byte for byte)
 run.yaml                 config, versions, sha256 of the inputs, counts
 """
 
@@ -67,7 +68,9 @@ def states_of(res: OptimizeResult) -> GroundTruth:
 
 def write_optimize_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict,
                            smoothed_covariance: bool = True) -> list[Path]:
-    """Write every output file (together: all or none); returns their paths. run_info goes into run.yaml."""
+    """Write every output file as one set (an interrupt or a failure leaves the earlier set, complete);
+    returns their paths. run_info goes into run.yaml (no wall-clock times: those are timing.csv's alone, so
+    that a re-run writes every other file byte for byte)."""
     outdir = Path(outdir)
     ensure_output_dir(outdir)
     texts = {
@@ -80,9 +83,9 @@ def write_optimize_outputs(outdir: str | Path, res: OptimizeResult, run_info: di
     }
     if smoothed_covariance:
         texts[SMOOTHED_COVARIANCE_FILE] = format_covariance_csv(res.t_ns, res.pose_cov)
-    elif (outdir / SMOOTHED_COVARIANCE_FILE).exists():  # not one left from an earlier run
-        (outdir / SMOOTHED_COVARIANCE_FILE).unlink()
-    atomic_write_texts({outdir / name: text for name, text in texts.items()})
+    # without it, not one left from an earlier run: removed with the commit of the new set
+    atomic_write_texts({outdir / name: text for name, text in texts.items()},
+                       remove=[outdir / SMOOTHED_COVARIANCE_FILE])
     return [outdir / name for name in texts]
 
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vio_cli.io.frontend_stats import STATS_FILE
+from vio_cli.io.frontend_stats import TIMING_FILE as FRONTEND_TIMING_FILE
 from vio_cli.io.metrics import METRICS_FILE
+from vio_cli.io.metrics import TIMING_FILE as EVALUATE_TIMING_FILE
 from vio_cli.io.optimize_outputs import OUTPUT_FILES
 
 TRACKS_FILE = "tracks.csv"
@@ -32,10 +34,12 @@ class StageSpec:
         return self.writes[0]
 
 
-TRACK = StageSpec("track", ("camera_frames", "camera_sensor", "imu"), (), (TRACKS_FILE, STATS_FILE))
+TRACK = StageSpec("track", ("camera_frames", "camera_sensor", "imu"), (),
+                  (TRACKS_FILE, STATS_FILE, FRONTEND_TIMING_FILE))
 PREINTEGRATE = StageSpec("preintegrate", ("imu", "imu_sensor"), (TRACKS_FILE,), (PREINTEGRATED_FILE,))
 OPTIMIZE = StageSpec("optimize", ("camera_sensor",), (PREINTEGRATED_FILE, TRACKS_FILE), OUTPUT_FILES)
-EVALUATE = StageSpec("evaluate", ("groundtruth",), OUTPUT_FILES, (f"{EVALUATION_DIR}/{METRICS_FILE}",))
+EVALUATE = StageSpec("evaluate", ("groundtruth",), OUTPUT_FILES, (f"{EVALUATION_DIR}/{METRICS_FILE}",
+                                                                  f"{EVALUATION_DIR}/{EVALUATE_TIMING_FILE}"))
 
 STAGES = (TRACK, PREINTEGRATE, OPTIMIZE, EVALUATE)
 STAGE_NAMES = tuple(s.name for s in STAGES)

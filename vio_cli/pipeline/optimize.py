@@ -104,7 +104,6 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
         "covariance": {"covariance.csv": "marginal of each keyframe's pose when it was the newest (real-time), "
                                          "belonging to trajectory_newest.tum; tangent [rot, trans], body frame",
                        "covariance_smoothed.csv": "final smoothed marginals, belonging to trajectory.tum"},
-        "median_update_ms": float(np.median(res.timing_update_ms)),
     }
 
 
@@ -121,7 +120,7 @@ class OptimizeRun:
         start = f" from keyframe {init['start_keyframe']}" if init.get("start_keyframe") else ""
         return (f"init {init['source']}{start}; "
                 f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
-                f"median update {self.run_info['median_update_ms']:.2f} ms ({self.solver}, imu factor "
+                f"median update {np.median(self.result.timing_update_ms):.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}")
 
 

@@ -1,5 +1,5 @@
-"""The front-end stage on files: a dataset's camera images and IMU in, tracks.csv and
-frontend_stats.csv out (`vio track`, and `vio run`'s first stage)."""
+"""The front-end stage on files: a dataset's camera images and IMU in, tracks.csv, frontend_stats.csv and
+frontend_timing.csv out, as one set (`vio track`, and `vio run`'s first stage)."""
 
 from __future__ import annotations
 
@@ -15,12 +15,17 @@ from vio_cli.data import Dataset
 from vio_cli.frontend.config import FrontendConfig
 from vio_cli.frontend.tracker import FrameReport, TrackingResult, debias_gyro, track_sequence
 from vio_cli.geometry.camera import CameraModel
-from vio_cli.io.atomic import dataset_files, refuse_writing_over_inputs
+from vio_cli.io.atomic import atomic_write_texts, dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
-from vio_cli.io.frontend_stats import stats_path_beside, write_frontend_stats
+from vio_cli.io.frontend_stats import (
+    format_frontend_stats,
+    format_frontend_timing,
+    stats_path_beside,
+    timing_path_beside,
+)
 from vio_cli.io.images import iter_frames, list_frames, write_image
-from vio_cli.io.tracks import write_tracks
+from vio_cli.io.tracks import format_tracks
 from vio_cli.pipeline.hooks import SILENT, Hooks
 
 
@@ -71,11 +76,13 @@ class TrackRun:
 
 def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig, *, debug_dir: str | Path | None = None,
               hooks: Hooks = SILENT) -> TrackRun:
-    """Track DATASET's frames and write tracks.csv at out_path and frontend_stats.csv beside it; with
+    """Track DATASET's frames and write tracks.csv at out_path, frontend_stats.csv and frontend_timing.csv
+    beside it (all three or none: an interrupt leaves the old set or the new one); with
     debug_dir, every frame with its tracks drawn as PNGs there."""
     out_path = Path(out_path)
     opened = open_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
-    refuse_writing_over_inputs([out_path, stats_path_beside(out_path)], dataset_files(opened))
+    refuse_writing_over_inputs([out_path, stats_path_beside(out_path), timing_path_beside(out_path)],
+                               dataset_files(opened))
     dataset = opened
     warnings: list[str] = []
     drawer = None
@@ -107,6 +114,6 @@ def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig,
     if len(result.tracks) == 0:
         raise InputError(dataset, "no feature track spans two keyframes (too few frames or no texture?)")
     stats_path = stats_path_beside(out_path)
-    write_tracks(out_path, result.tracks)
-    write_frontend_stats(stats_path, result.stats)
+    atomic_write_texts({out_path: format_tracks(result.tracks), stats_path: format_frontend_stats(result.stats),
+                        timing_path_beside(out_path): format_frontend_timing(result.stats)})
     return TrackRun(result, out_path, stats_path, tuple(warnings))

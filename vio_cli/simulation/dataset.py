@@ -14,18 +14,17 @@ Clocks: imu0/data.csv and the ground truth are on the IMU clock (the true times)
 PNG names and tracks.csv on the camera clock: a frame's true mid-exposure time + camera.clock_offset_s
 (0 by default: one clock). In memory, frame_t_ns are the true times and frame_stamp_ns the camera's.
 
-The folder is built beside OUT under a temporary name and renamed onto OUT at the end, so a
-failed or interrupted run leaves no half-written dataset.
+The folder is built beside OUT under a temporary name and exchanged with OUT at the end (one atomic
+step), so a failed or interrupted run leaves the earlier dataset or the new one, never a mix and never
+only a hidden copy. OUT must be empty, new, or an earlier vio simulate output holding only its files.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import os
-import shutil
-import tempfile
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -36,10 +35,10 @@ import yaml
 from vio_cli.data import CameraSensor, GroundTruth, ImuSamples, ImuSensor, Tracks, interpolate_groundtruth
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
 from vio_cli.geometry.rigid import gravity_vector
-from vio_cli.io.atomic import atomic_write_text, ensure_output_dir
+from vio_cli.io.atomic import atomic_output_dir, atomic_write_text, check_output_dir
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import is_asl_folder, write_asl_folder
+from vio_cli.io.euroc import write_asl_folder
 from vio_cli.io.tracks import format_tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.imu_model import ImuStreams, simulate_imu, white_noise
@@ -310,36 +309,59 @@ def load_simulated(folder: str | Path) -> SimulatedDataset:
     return simulate_from_recording(source, config, seed)
 
 
-@contextlib.contextmanager
-def _staged_folder(out_dir: Path):
-    """Build the dataset in a temporary sibling folder, then swap it in for `out_dir`."""
+# every file `write_dataset` writes (beside the PNGs of mav0/cam0/data/), relative to the dataset folder
+DATASET_FILES = ("simulation.yaml", "tracks.csv", "landmarks.csv", "mav0/imu0/data.csv", "mav0/imu0/sensor.yaml",
+                 "mav0/cam0/data.csv", "mav0/cam0/sensor.yaml", "mav0/state_groundtruth_estimate0/data.csv")
+_PNG_NAME = re.compile(r"\d+\.png")
+
+
+def _not_written_by_simulate(folder: Path) -> Path | None:
+    """The first file or folder below an earlier `vio simulate` output that vio simulate did not write (a
+    user's own file), None when there is none."""
+    own_dirs = {Path(f).parent for f in DATASET_FILES} | {Path("mav0/cam0/data")}
+    own_dirs |= {parent for d in list(own_dirs) for parent in d.parents}
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder)
+        if path.is_dir() and not path.is_symlink():
+            if rel not in own_dirs:
+                return path
+        elif str(rel) not in DATASET_FILES and not (rel.parent == Path("mav0/cam0/data")
+                                                   and _PNG_NAME.fullmatch(rel.name)):
+            return path
+    return None
+
+
+def check_dataset_output(out_dir: str | Path, source: str | Path | None = None) -> Path:
+    """InputError, before anything is simulated or written, when out_dir cannot take the dataset: it is (or
+    holds, or is inside) the --from recording, or it is a folder holding anything but an earlier vio simulate
+    output (what is replaced is only ever this command's own files; a user's file there stops it)."""
     out_dir = Path(out_dir)
+    if source is not None:
+        out_abs, src_abs = (Path(os.path.realpath(os.path.abspath(p))) for p in (out_dir, source))
+        if out_abs == src_abs or src_abs in out_abs.parents or out_abs in src_abs.parents:
+            where = "is" if out_abs == src_abs else ("is inside" if src_abs in out_abs.parents else "holds")
+            raise InputError(out_dir, f"{where} the --from recording {source}; write the dataset elsewhere")
     if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(out_dir, "output exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not is_asl_folder(out_dir):
-        raise InputError(out_dir, "output folder is not empty and holds no earlier dataset (mav0/); "
-                                  "refusing to replace it")
-    ensure_output_dir(out_dir.parent)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        yield stage
-        old = None
-        if out_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-            os.replace(out_dir, old / "x")
-        os.replace(stage, out_dir)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
+        raise InputError(out_dir, "exists and is not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()):
+        if not (out_dir / "simulation.yaml").is_file():
+            raise InputError(out_dir, "is not empty and is not a dataset written by vio simulate (no "
+                                      "simulation.yaml); refusing to replace it: remove it or choose another")
+        foreign = _not_written_by_simulate(out_dir)
+        if foreign is not None:
+            raise InputError(out_dir, f"holds {foreign.relative_to(out_dir)}, which vio simulate did not write; "
+                                      f"refusing to replace the folder: move that away or choose another")
+    check_output_dir(out_dir.parent)
+    return out_dir
 
 
 def write_dataset(ds: SimulatedDataset, out_dir: str | Path, progress: Progress | None = None) -> Path:
-    """Write `ds` as an ASL folder at out_dir (replacing an earlier dataset there); with
+    """Write `ds` as an ASL folder at out_dir (replacing an earlier vio simulate dataset there, as one unit:
+    the folder is built under a staging name and exchanged with the old one in one step, so an interrupt
+    leaves the old dataset or the new one; see check_dataset_output for what is refused); with
     config.render.enabled, also the rendered grayscale PNGs of every camera frame."""
-    out_dir = Path(out_dir)
-    with _staged_folder(out_dir) as stage:
+    out_dir = check_dataset_output(out_dir, ds.source)
+    with atomic_output_dir(out_dir, replace=True) as stage:
         names = [f"{int(t)}.png" for t in ds.frame_stamp_ns]
         # --from: the recording's IMU and ground truth, byte for byte
         layout = write_asl_folder(stage, ds.camera_sensor, ds.frame_stamp_ns, names, imu=ds.imu,

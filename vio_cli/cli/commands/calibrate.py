@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.cli.common import config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 
@@ -14,6 +14,7 @@ from vio_cli.config import load_config
 @click.command("calibrate")
 @click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", type=click.Path(dir_okay=False), default=None,
+              callback=output_path("file"),
               help="Write the corrected cam0 sensor.yaml here (default: print it on stdout).")
 @config_option
 @set_option
@@ -28,7 +29,7 @@ def command(dataset, out_path, config_path, overrides):
     added) on stdout or into OUT. Refuses (exit 2) when the motion does not turn about enough axes.
     """
     from vio_cli.calibration.config import CalibrateConfig
-    from vio_cli.io.atomic import atomic_write_text, check_output_dir
+    from vio_cli.io.atomic import atomic_write_text, check_output_dir, dataset_files, refuse_writing_over_inputs
     from vio_cli.io.dataset import open_dataset
     from vio_cli.pipeline.calibrate import calibrate_dataset, corrected_sensor_yaml
 
@@ -36,6 +37,8 @@ def command(dataset, out_path, config_path, overrides):
     if out_path is not None:
         check_output_dir(Path(out_path).parent)
     ds = open_dataset(dataset)
+    if out_path is not None:  # e.g. the dataset's own cam0/sensor.yaml: the calibration it was read with stays
+        refuse_writing_over_inputs([out_path], dataset_files(ds))
     with ProgressBars(console) as bars:
         run = calibrate_dataset(ds, cfg, hooks=bars.hooks)
     for line in run.summary_lines():

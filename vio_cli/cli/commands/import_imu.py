@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import console
+from vio_cli.cli.common import console, output_path
 
 
 @click.command("import-imu")
 @click.argument("imu_csv", type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              callback=output_path("file"),
               help="The imu0 data.csv to write (EuRoC columns, time order).")
 @click.option("--keep", type=click.Choice(["with-gravity", "gravity-removed"]), default="with-gravity",
               show_default=True,

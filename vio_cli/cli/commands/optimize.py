@@ -6,7 +6,7 @@ import click
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.solvers import solver_names
-from vio_cli.cli.common import choices, config_option, console, set_option
+from vio_cli.cli.common import choices, config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 
@@ -18,6 +18,7 @@ from vio_cli.config import load_config
 @click.option("--tracks", "tracks", required=True, type=click.Path(dir_okay=False),
               help="tracks.csv: timestamp_ns,feature_id,u,v (undistorted cam0 pixels at the keyframes).")
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
+              callback=output_path("folder"),
               help="Output folder: trajectory.tum, states.csv, covariance.csv, trajectory_newest.tum, "
                    "covariance_smoothed.csv, timing.csv, run.yaml.")
 @click.option("--solver", type=click.Choice(solver_names()), default=None,

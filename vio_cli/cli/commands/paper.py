@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import console
+from vio_cli.cli.common import console, output_path
 
 # the figures vio_cli.studies.paper.FIGURES computes (listed here so that --help imports nothing heavy)
 FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig13")
@@ -13,6 +13,7 @@ FIGURE_NAMES = ("fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig1
 @click.command("paper")
 @click.argument("figure", type=click.Choice(FIGURE_NAMES))
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              callback=output_path("folder"),
               help="Folder for FIGURE.png, FIGURE.csv and summary.md.")
 @click.option("--runs", type=click.IntRange(min=1, max=1_000_000), default=None,
               help="Monte Carlo trials (default: the figure's own; smaller with --quick).")

@@ -6,7 +6,15 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import bag_source_options, config_option, console, open_source, parse_vector3, set_option
+from vio_cli.cli.common import (
+    bag_source_options,
+    config_option,
+    console,
+    open_source,
+    output_path,
+    parse_vector3,
+    set_option,
+)
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.imu.config import ImuConfig
@@ -46,6 +54,7 @@ def intervals_table(pre):
 @set_option
 @click.option("--summary", is_flag=True, help="Print a table of the intervals (dt, rotation, |dv|, |dp|).")
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              callback=output_path("file"),
               help="Output .npz (format vio-preintegrated/1).")
 @bag_source_options
 def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_groundtruth, config_path, overrides,

@@ -9,7 +9,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from vio_cli.cli.common import console
+from vio_cli.cli.common import console, output_path
 
 
 @click.command("report")
@@ -17,6 +17,7 @@ from vio_cli.cli.common import console
 @click.option("--lengths", default="", metavar="L1,L2,...",
               help="Relative-error columns at these segment lengths in metres (default: the middle length).")
 @click.option("-o", "--out", "out_prefix", type=click.Path(dir_okay=False), default=None,
+              callback=output_path("file"),
               help="Write OUT.md and OUT.csv (default: report.md and report.csv in the first RESULTS_DIR).")
 def command(results_dirs, lengths, out_prefix):
     """Table of the metrics.json found below each RESULTS_DIR.

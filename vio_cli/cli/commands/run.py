@@ -8,7 +8,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from vio_cli.cli.common import bag_source_options, console, set_option
+from vio_cli.cli.common import bag_source_options, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.pipeline.config import PipelineConfig
@@ -17,7 +17,9 @@ from vio_cli.pipeline.graph import STAGE_NAMES
 
 @click.command("run")
 @click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              callback=output_path("folder"),
+              help="Output folder.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
               help="Pipeline YAML (configs/pipeline.yaml): per-stage config files and chaining options.")
 @set_option

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.cli.common import config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import config_error, config_source, load_config
 from vio_cli.simulation.config import SimulationConfig
@@ -30,6 +30,7 @@ def _stage_progress(bars: ProgressBars, name: str):
 
 @click.command("simulate")
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              callback=output_path("folder"),
               help="Output ASL folder (with --runs: the folder holding run_000/, run_001/, ...).")
 @config_option
 @set_option
@@ -46,7 +47,8 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
     """Simulate a visual-inertial dataset (circle of 3 m with vertical oscillation, 120 m, by default).
 
     Writes mav0/imu0, mav0/cam0, mav0/state_groundtruth_estimate0 (EuRoC layout), tracks.csv
-    (undistorted pixel observations of the landmarks at the keyframes) and landmarks.csv.
+    (undistorted pixel observations of the landmarks at the keyframes) and landmarks.csv. An existing
+    OUTDIR is replaced as one unit only when it is an earlier vio simulate output holding nothing else.
     """
     extra = list(overrides)
     if duration is not None and source is not None:
@@ -57,11 +59,18 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
         extra.append(f"trajectory.max_duration_s={duration}")
     if render:
         extra.append("render.enabled=true")
-    from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
+    from vio_cli.simulation.dataset import (
+        check_dataset_output,
+        simulate_dataset,
+        simulate_from_recording,
+        write_dataset,
+    )
 
     config = load_config(SimulationConfig, config_path, extra)
     out = Path(out_dir)
     targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
+    for target, _ in targets:  # before any work: the recording itself, or a folder holding a user's files
+        check_dataset_output(target, source)
     with ProgressBars(console) as bars:
         for k, (target, run_seed) in enumerate(targets):
             if runs > 1:

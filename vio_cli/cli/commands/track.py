@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import bag_source_options, choices, config_option, console, open_source, set_option
+from vio_cli.cli.common import bag_source_options, choices, config_option, console, open_source, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig, ImageConfig
@@ -13,10 +13,12 @@ from vio_cli.frontend.config import FrontendConfig, ImageConfig
 @click.command("track")
 @click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="tracks.csv to write (frontend_stats.csv is written beside it).")
+              callback=output_path("file"),
+              help="tracks.csv to write (frontend_stats.csv and frontend_timing.csv are written beside it).")
 @config_option
 @set_option
 @click.option("--debug-images", "debug_dir", type=click.Path(file_okay=False), default=None,
+              callback=output_path("folder"),
               help="Write every frame with its tracks drawn into this folder.")
 @click.option("--on-bad-image", type=click.Choice(choices(ImageConfig, "on_bad_image")), default=None,
               help="A missing or unreadable image: stop with an error, or skip it with a warning "
