@@ -82,7 +82,7 @@ def test_interrupted_run_leaves_no_partial_file_and_resumes(sample_run, tmp_path
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     if proc.returncode != 0:
-        assert proc.returncode == 130, err[-2000:]
+        assert proc.returncode == 143, err[-2000:]  # 128 + SIGTERM
         assert "interrupted" in err
     assert _temp_leftovers(out) == []
     # every file present is complete: the stage outputs parse

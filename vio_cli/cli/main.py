@@ -5,11 +5,15 @@ modules there without importing them and imports one only when it is needed (its
 it), so a stage adds its command without editing this file and `vio --help` stays fast. The command
 modules themselves import the stage libraries (GTSAM, OpenCV, evo, ...) only when they run.
 Bad input (InputError) is printed as one line on stderr with exit code 2 (3 for a numerical failure).
+
+Signals: SIGINT and SIGTERM unwind the running command like Ctrl-C (every temporary output is removed;
+a set of outputs being renamed into place is completed first) and exit 130 (SIGINT) or 143 (SIGTERM),
+128 + the signal number as shells report it, with one line on stderr. Once the command has finished,
+they are ignored: the exit code is the command's own, its outputs being complete.
 """
 
 from __future__ import annotations
 
-import errno
 import importlib
 import pkgutil
 import signal
@@ -18,15 +22,13 @@ import sys
 import click
 
 from vio_cli import __version__
+from vio_cli.cli import IGNORED_AT_START, START_SIGNALS
+from vio_cli.io.atomic import OUTPUT_ERRNOS
 from vio_cli.io.errors import InputError
 
 # the order of the pipeline, for `vio --help`; commands not listed come after
 PIPELINE_ORDER = ["simulate", "import-imu", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run",
                   "report"]
-
-
-OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG,
-                 errno.ENAMETOOLONG, errno.EISDIR, errno.ENOTDIR, errno.EEXIST}
 
 
 class VioGroup(click.Group):
@@ -61,6 +63,15 @@ class VioGroup(click.Group):
             where = f"{exc.filename}: " if exc.filename else ""
             click.echo(f"vio {cmd}: error: {where}{exc.strerror or exc}".replace("\n", " "), err=True)
             sys.exit(2)
+        except KeyboardInterrupt as exc:  # here, not in click's main: that prints a blank line first
+            _interrupted(exc)
+        except ImportError as exc:
+            # the stage libraries are imported when a command runs: an interrupt while a C extension
+            # initialises surfaces as its ImportError
+            cause = exc.__cause__ or exc.__context__
+            if isinstance(cause, KeyboardInterrupt):
+                _interrupted(cause)
+            raise
 
 
 @click.group(cls=VioGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -72,31 +83,50 @@ def cli():
     """
 
 
-def _interrupt_on_sigterm(signum, frame):
-    # SIGTERM (a CI timeout, `kill`, make -j being stopped) unwinds like Ctrl-C, so every
-    # atomic_output() context removes its temporary file and no half-written output remains.
-    raise KeyboardInterrupt
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM while a command runs: unwinds like Ctrl-C (so every atomic_output() context removes
+    its temporary file) and carries the signal for the exit code."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum, frame):
+    raise Interrupted(signum)
+
+
+def _set_handlers(handler) -> None:
+    for sig in START_SIGNALS:
+        if sig not in IGNORED_AT_START:
+            signal.signal(sig, handler)
 
 
 def main() -> None:
-    signal.signal(signal.SIGTERM, _interrupt_on_sigterm)
+    _set_handlers(_interrupt)
     try:
         cli.main(prog_name="vio", standalone_mode=False)
     except click.exceptions.Exit as exc:
-        sys.exit(exc.exit_code)
+        _finish(exc.exit_code)
     except click.ClickException as exc:  # usage errors: click's message, exit 2
         exc.show()
-        sys.exit(exc.exit_code)
-    except (KeyboardInterrupt, click.exceptions.Abort):
-        _interrupted()
-    except ImportError as exc:
-        # the stage libraries are imported when a command runs: an interrupt while a C extension
-        # initialises surfaces as its ImportError
-        if isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
-            _interrupted()
-        raise
+        _finish(exc.exit_code)
+    except (KeyboardInterrupt, click.exceptions.Abort) as exc:  # while parsing the command line
+        _interrupted(exc.__cause__ or exc)
+    except SystemExit as exc:
+        _finish(exc.code)
+    _finish(0)
 
 
-def _interrupted() -> None:
-    click.echo("vio: interrupted; no partial outputs were left behind", err=True)
-    sys.exit(130)
+def _finish(code) -> None:
+    # the work is done (or refused): a signal from now on cannot leave a partial output, and the exit code
+    # is the command's (Python would otherwise die of it, -2/-15, while it shuts down)
+    _set_handlers(signal.SIG_IGN)
+    sys.exit(code)
+
+
+def _interrupted(exc: BaseException) -> None:
+    signum = getattr(exc, "signum", signal.SIGINT)
+    _set_handlers(signal.SIG_IGN)
+    click.echo(f"vio: interrupted ({signal.Signals(signum).name}); no partial outputs were left behind", err=True)
+    sys.exit(128 + signum)
