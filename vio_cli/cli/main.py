@@ -80,6 +80,9 @@ def cli():
     """Visual-inertial odometry on recorded datasets (EuRoC ASL folders in, TUM trajectories out).
 
     Each stage reads and writes files, so shells, Makefiles and CI can chain them.
+
+    Exit codes: 0 done, 2 bad input or an output that cannot be written, 3 a numerical failure (optimize),
+    130 interrupted by SIGINT, 143 by SIGTERM (no partial outputs either way).
     """
 
 

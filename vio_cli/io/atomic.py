@@ -318,6 +318,20 @@ def atomic_output_set(paths: Iterable[str | Path], remove: Iterable[str | Path] 
     commit_files(tmps, remove)
 
 
+def _write(target: str | Path, tmp: Path, content: str | bytes) -> None:
+    """Write one file of a set to its temporary; an OS error names the target (a full disk reports no
+    file name of its own)."""
+    try:
+        if isinstance(content, bytes):
+            tmp.write_bytes(content)
+        else:
+            tmp.write_text(content)
+    except OSError as exc:
+        if not _is_output_errno(exc):
+            raise
+        raise output_error(target, exc) from None
+
+
 def atomic_write_text(path: str | Path, text: str) -> None:
     with atomic_output(path) as tmp:
         tmp.write_text(text)
@@ -338,7 +352,7 @@ def atomic_write_texts(texts: dict[Path, str], remove: Iterable[str | Path] = ()
     not a mix of new and old files)."""
     with atomic_output_set(texts, remove) as tmps:
         for path, text in texts.items():
-            tmps[Path(path)].write_text(text)
+            _write(path, tmps[Path(path)], text)
 
 
 def write_files(folder: str | Path, files: dict[str, bytes], remove: Iterable[str] = ()) -> list[Path]:
@@ -348,7 +362,7 @@ def write_files(folder: str | Path, files: dict[str, bytes], remove: Iterable[st
     paths = {folder / name: data for name, data in files.items()}
     with atomic_output_set(paths, [folder / name for name in remove]) as tmps:
         for path, data in paths.items():
-            tmps[path].write_bytes(data)
+            _write(path, tmps[path], data)
     return list(paths)
 
 

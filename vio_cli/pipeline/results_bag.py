@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.geometry.quaternion import rotation_to_quat_wxyz
-from vio_cli.io.atomic import ensure_output_dir
+from vio_cli.io.atomic import OUTPUT_ERRNOS, ensure_output_dir, output_error
 from vio_cli.io.bag_write import STORAGES, BagWriter
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import read_groundtruth_csv
@@ -96,6 +96,10 @@ def results_to_bag(results: str | Path, out: str | Path, storage: str = "ros1") 
                                                                 "geometry_msgs/msg/PoseStamped",
                                                                 frame_id=WORLD_FRAME), int(t))
         os.replace(written, out)
+    except OSError as exc:  # a full disk, an unwritable folder: one line naming the bag
+        if exc.errno not in OUTPUT_ERRNOS:
+            raise
+        raise output_error(out, exc) from None
     finally:
         with contextlib.suppress(OSError):
             shutil.rmtree(staging)

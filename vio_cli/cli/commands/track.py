@@ -29,7 +29,8 @@ def command(dataset, out_path, config_path, overrides, debug_dir, on_bad_image, 
 
     Output tracks.csv: header timestamp_ns,feature_id,u,v -- undistorted pixels of cam0, keyframe
     rows only, feature ids stable along each track. frontend_stats.csv: per frame
-    timestamp_ns,tracked,new,rejected,is_keyframe,time_ms (processing time, decoding excluded).
+    timestamp_ns,tracked,new,rejected,is_keyframe,repeated; frontend_timing.csv: timestamp_ns,time_ms
+    (processing time, decoding excluded). The three are replaced together.
     """
     from vio_cli.pipeline.track import run_track
 
