@@ -58,8 +58,9 @@ def _is_output_errno(exc: BaseException) -> bool:
 
 def check_output_path(value: str | Path, kind: str, option: str = "-o") -> Path:
     """The output path as given on the command line, refused (InputError) when it cannot mean what the user
-    wants: an empty path (it would write into the current folder), and for a file (`kind` "file") a path
-    ending in '/' (that names a folder) or one that is an existing folder."""
+    wants: an empty path (it would write into the current folder); for a file (`kind` "file") a path
+    ending in '/' (that names a folder) or an existing folder; for a folder ("folder") an existing file
+    ("any": a folder or a file, e.g. vio convert's dataset or bag)."""
     text = os.fspath(value)
     if text.strip() == "":
         raise InputError(option, "the output path is empty")
@@ -68,7 +69,7 @@ def check_output_path(value: str | Path, kind: str, option: str = "-o") -> Path:
             raise InputError(text, "ends with '/', which names a folder; give the output file's name")
         if Path(text).is_dir():
             raise InputError(text, "is a folder; give the output file's name")
-    elif Path(text).exists() and not Path(text).is_dir():
+    elif kind == "folder" and Path(text).exists() and not Path(text).is_dir():
         raise InputError(text, "exists and is not a folder")
     return Path(text)
 
