@@ -4,6 +4,7 @@ frontend_timing.csv out, as one set (`vio track`, and `vio run`'s first stage)."
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,6 +85,10 @@ def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig,
     refuse_writing_over_inputs([out_path, stats_path_beside(out_path), timing_path_beside(out_path)],
                                dataset_files(opened))
     dataset = opened
+    if debug_dir is not None:  # its PNGs are named as a recording's images (<t_ns>.png): never among them
+        root, debug = (os.path.realpath(os.path.abspath(p)) for p in (opened.root, debug_dir))
+        if debug == root or debug.startswith(root.rstrip(os.sep) + os.sep):
+            raise InputError(debug_dir, f"is inside the dataset {opened.root}; write the debug images elsewhere")
     warnings: list[str] = []
     drawer = None
     if debug_dir is not None:
