@@ -390,6 +390,57 @@ def test_simulate_never_replaces_what_it_did_not_write(runs, tmp_path):
     assert sorted(p.name for p in other.iterdir()) == ["data.bin"]
 
 
+def test_calibrate_track_and_evaluate_refuse_writing_over_their_inputs(runs, frames, tmp_path):
+    runner = CliRunner()
+    ds = tmp_path / "ds"
+    shutil.copytree(frames[8], ds)
+    sensor = ds / "mav0" / "cam0" / "sensor.yaml"
+    snapshot = {p: p.read_bytes() for p in ds.rglob("*") if p.is_file()}
+    est = tmp_path / "est.tum"
+    shutil.copy(SAMPLE / "mav0" / "state_groundtruth_estimate0" / "data.csv", tmp_path / "gt.csv")
+    est.write_text("0 0 0 0 0 0 0 1\n")
+    for args, fragment in ((["calibrate", ds, "-o", sensor], "is an input of this command"),
+                           (["track", ds, "-o", tmp_path / "t.csv", "--debug-images", ds / "mav0/cam0/data"],
+                            "is inside the dataset"),
+                           (["evaluate", tmp_path / "errors.png", tmp_path / "gt.csv", "-o", tmp_path],
+                            "is an input of this command")):
+        if args[0] == "evaluate":
+            (tmp_path / "errors.png").write_bytes(est.read_bytes())  # a TUM file named as an output
+        res = runner.invoke(cli, [str(a) for a in args])
+        lines = [line for line in res.output.splitlines() if line.strip()]
+        assert res.exit_code == 2 and len(lines) == 1 and fragment in lines[0], res.output
+    assert {p: p.read_bytes() for p in ds.rglob("*") if p.is_file()} == snapshot
+    assert not (tmp_path / "t.csv").exists() and not (tmp_path / "metrics.json").exists()
+
+
+def test_readers_take_the_earlier_formats_with_the_time_inline(tmp_path):
+    """frontend_stats.csv with its time_ms column, metrics.json with its timing block (written before the
+    timing files existed) read as before."""
+    from vio_cli.io.frontend_stats import read_frontend_stats
+    from vio_cli.io.metrics import read_metrics_json
+
+    (tmp_path / "frontend_stats.csv").write_text("timestamp_ns,tracked,new,rejected,is_keyframe,time_ms,repeated\n"
+                                                 "10,5,1,0,1,2.500,0\n20,4,0,1,0,1.250,1\n")
+    stats = read_frontend_stats(tmp_path / "frontend_stats.csv")
+    assert stats.time_ms.tolist() == [2.5, 1.25] and stats.repeated.tolist() == [False, True]
+    doc = {"ate_trans_rmse_m": 0.1, "timing": {"num_updates": 3},
+           "estimates": {"a": {"ate_trans_rmse_m": 0.1, "timing": {"num_updates": 3}}}}
+    (tmp_path / "metrics.json").write_text(json.dumps(doc))
+    assert read_metrics_json(tmp_path / "metrics.json") == doc
+    # the new layout: the timing beside, merged back; a timing.json of another shape is one line naming it
+    (tmp_path / "frontend_stats.csv").write_text("timestamp_ns,tracked,new,rejected,is_keyframe,repeated\n"
+                                                 "10,5,1,0,1,0\n")
+    (tmp_path / "frontend_timing.csv").write_text("timestamp_ns,time_ms\n10,3.000\n")
+    assert read_frontend_stats(tmp_path / "frontend_stats.csv").time_ms.tolist() == [3.0]
+    (tmp_path / "metrics.json").write_text(json.dumps({"ate_trans_rmse_m": 0.1, "estimates": {"a": {}}}))
+    (tmp_path / "timing.json").write_text(json.dumps({"estimates": {"a": {"num_updates": 3}}}))
+    m = read_metrics_json(tmp_path / "metrics.json")
+    assert m["timing"] == m["estimates"]["a"]["timing"] == {"num_updates": 3}
+    (tmp_path / "timing.json").write_text("[]")
+    with pytest.raises(InputError, match="timing.json"):
+        read_metrics_json(tmp_path / "metrics.json")
+
+
 @pytest.mark.parametrize("command", [
     ["track", "{sim}", "-o", "{out}"],
     ["preintegrate", "{sim}", "--rate", "4", "-o", "{out}"],
