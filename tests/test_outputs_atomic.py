@@ -527,6 +527,26 @@ def test_a_signal_at_start_up_or_while_working_is_one_line(tmp_path, sig, code):
         assert not out.exists() and _hidden_leftovers(tmp_path) == []
 
 
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_the_start_up_handler(sig, code):
+    """Installed by `import vio_cli.cli` in the vio process, before click and the commands load: a signal then
+    is one line and 128 + the signal. A program importing vio_cli.cli (these tests) keeps its own handlers."""
+    script = ("import os, signal, sys, time\n"
+              "sys.orig_argv = [sys.executable, '-m', 'vio_cli.cli']\n"
+              "import vio_cli.cli\n"
+              f"os.kill(os.getpid(), {int(sig)})\n"
+              "time.sleep(10)\n")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=60,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert res.returncode == code and res.stderr.splitlines() == [
+        f"vio: interrupted ({signal.Signals(sig).name}) while starting; nothing was written"], res.stderr
+    import vio_cli.cli
+
+    # imported in this process too, but not installed: these tests are not the vio command
+    assert signal.getsignal(signal.SIGTERM) is not vio_cli.cli._interrupted_while_starting
+
+
 def test_a_signal_once_the_work_is_done_keeps_the_exit_code(tmp_path):
     """A SIGTERM while Python shuts down (the command has finished, its outputs are complete) is ignored: the
     command's exit code, not -15 (sent here by an atexit hook, which runs after main() has returned)."""
