@@ -296,10 +296,10 @@ def test_a_file_set_commit_restores_the_old_set_on_any_failure(tmp_path, monkeyp
 
 # ------------------------------------------------------------------------------------------- OS errors
 
-def test_os_errors_on_every_commands_output(runs, tmp_path, monkeypatch):
+def test_os_errors_on_every_commands_output(runs, frames, tmp_path, monkeypatch):
     """The disk refuses the write (patched into the writers every command uses): one line naming the output,
-    exit 2, the earlier outputs untouched and no temporary left -- preintegrate, optimize, evaluate, report
-    and simulate with a full disk; the other errors with the cheap commands."""
+    exit 2, the earlier outputs untouched and no temporary left -- preintegrate, optimize, evaluate, report,
+    simulate, track and import-imu with a full disk; the other errors with all but optimize and evaluate."""
     import builtins
 
     sim, (pre, tracks) = runs["sim"], runs["inputs"]["new"]
@@ -314,6 +314,9 @@ def test_os_errors_on_every_commands_output(runs, tmp_path, monkeypatch):
                      "--set", "plots.enabled=false"],
         "report": ["report", str(out), "-o", str(out / "report")],
         "simulate": ["simulate", "-o", str(out / "sim"), "--duration", "1"],
+        "track": ["track", str(frames[8]), "-o", str(out / "tracks.csv"), "--set", "keyframes.max_time_gap_s=0.3",
+                  "--set", "tracking.gyro_bias_source=config"],
+        "import-imu": ["import-imu", str(sim / "mav0" / "imu0" / "data.csv"), "-o", str(out / "imu.csv")],
     }
     for name, args in commands.items():  # the earlier outputs
         res = runner.invoke(cli, args)
