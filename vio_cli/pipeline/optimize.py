@@ -123,7 +123,6 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
         "covariance": {"covariance.csv": "marginal of each keyframe's pose when it was the newest (real-time), "
                                          "belonging to trajectory_newest.tum; tangent [rot, trans], body frame",
                        "covariance_smoothed.csv": "final smoothed marginals, belonging to trajectory.tum"},
-        "median_update_ms": float(np.median(res.timing_update_ms)),
     }
 
 
@@ -141,7 +140,7 @@ class OptimizeRun:
         chosen = f" (auto: {init['reason']})" if init.get("requested") == "auto" else ""
         return (f"init {init['source']}{start} in {init['seconds']:.1f} s{chosen}; "
                 f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
-                f"median update {self.run_info['median_update_ms']:.2f} ms ({self.solver}, imu factor "
+                f"median update {np.median(self.result.timing_update_ms):.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}")
 
 
