@@ -26,7 +26,7 @@ ALLOWED = {
     "geometry": set(),
     "data": {"geometry"},
     "io": {"data", "geometry"},
-    "config": {"io"},
+    "config": {"data", "io"},
     "imu": {"data", "geometry", "io", "config"},
     "frontend": {"data", "geometry", "io", "imu", "config"},
     "backend": {"data", "geometry", "io", "imu", "config"},

@@ -204,14 +204,14 @@ def test_cli_bad_lag_is_a_config_error(sim_folder, tmp_path, lag):
     out = tmp_path / "o"
     r = run(data, "--preintegrated", pre, "--tracks", tracks, "-o", out, "--solver", "fixed-lag", "--lag", lag)
     assert r.exit_code == 2  # click's usage error, before anything is read
-    assert "Invalid value for '--lag'" in r.output and "x>0" in r.output
+    assert "Invalid value for '--lag'" in r.output and "(0, 100000] s" in r.output
     assert not out.exists()
 
 
 def test_bad_lag_in_a_config_names_the_key(tmp_path):
     cfg = tmp_path / "o.yaml"
     cfg.write_text("solver: fixed-lag\nfixed_lag:\n  lag_s: 0\n")
-    with pytest.raises(ConfigError, match=r"fixed_lag.lag_s.*must be positive"):
+    with pytest.raises(ConfigError, match=r"fixed_lag.lag_s.*must be in \(0, 100000\] s"):
         load_config(OptimizeConfig, cfg)
     with pytest.raises(ConfigError, match=r"vision.max_track_span.*must be 0 with solver fixed-lag"):
         load_config(OptimizeConfig, None, ["solver=fixed-lag", "vision.max_track_span=50"])

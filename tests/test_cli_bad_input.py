@@ -70,7 +70,7 @@ def test_inconsistent_npz_arrays(sim_and_pre, tmp_path, name, change, problem):
 
 def test_keyframe_rate_faster_than_the_imu(sim_and_pre, tmp_path):
     sim, _ = sim_and_pre
-    res = CliRunner().invoke(cli, ["preintegrate", str(sim), "--rate", "1e12", "-o", str(tmp_path / "x.npz")])
+    res = CliRunner().invoke(cli, ["preintegrate", str(sim), "--rate", "1000", "-o", str(tmp_path / "x.npz")])
     assert res.exit_code == 2 and "faster than the IMU" in res.output
     assert not (tmp_path / "x.npz").exists()
 

@@ -82,7 +82,7 @@ def test_keyframe_files_fixed_bias_and_noise_override(euroc_v1_02_imu, tmp_path)
     (["--rate", "4", "--keyframes", "x.txt"], "exactly one of --keyframes or --rate"),
     (["--rate", "4", "--bias-from-groundtruth", "--bias-gyro", "0,0,0"], "cannot be combined"),
     (["--rate", "4", "--bias-acc", "1,2"], "three finite numbers"),
-    (["--rate", "-1"], "positive"),
+    (["--rate", "-1"], "must be in (0, 100000] Hz"),
 ])
 def test_usage_errors_exit_2(euroc_v1_02_imu, tmp_path, args, message):
     out = tmp_path / "pre.npz"

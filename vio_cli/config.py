@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from vio_cli.data.ranges import Range
 from vio_cli.io.errors import InputError
 from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
 
@@ -25,6 +26,40 @@ T = TypeVar("T")
 
 class ConfigError(InputError):
     pass
+
+
+def bounded(default, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+            hi_open: bool = False, unit: str = ""):
+    """A dataclass field with a physical range, checked when the config is loaded (before validate()):
+    ``sigma_px: float = bounded(1.0, 0, 1e3, lo_open=True, unit="px")``. A tuple field's entries are
+    each checked; None (an optional key left out) passes."""
+    return dataclasses.field(default=default, metadata={"range": Range(lo, hi, lo_open, hi_open, unit)})
+
+
+def positive(default, hi: float, unit: str = ""):
+    """bounded(default, 0, hi) with 0 excluded: rates, sigmas, lengths, durations."""
+    return bounded(default, 0, hi, lo_open=True, unit=unit)
+
+
+def field_range(cls, dotted: str) -> Range | None:
+    """The Range of dotted key `dotted` of config class `cls` (None: no range declared)."""
+    *sections, name = dotted.split(".")
+    for section in sections:
+        cls = typing.get_type_hints(cls)[section]
+    for f in dataclasses.fields(cls):
+        if f.name == name:
+            return f.metadata.get("range")
+    raise KeyError(dotted)
+
+
+def check_ranges(obj, prefix: str = "") -> None:
+    """ValueError(key, problem) for the first field of `obj` (not its sub-sections) outside its Range."""
+    for f in dataclasses.fields(obj):
+        rng = f.metadata.get("range")
+        if rng is not None:
+            problem = rng.problem(getattr(obj, f.name))
+            if problem is not None:
+                raise ValueError(prefix + f.name, problem)
 
 
 def _coerce(value: Any, tp: Any, key: str, source: str):
@@ -97,6 +132,10 @@ def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
     except TypeError as exc:
         raise ConfigError(source, f"{prefix or 'config'}: {exc}") from None
     validate = getattr(obj, "validate", None)
+    try:
+        check_ranges(obj)
+    except ValueError as exc:
+        raise config_error(source, exc, key_prefix=prefix) from None
     if validate is not None:
         try:
             validate()
@@ -158,8 +197,11 @@ def merge_dicts(base: dict, extra: dict) -> dict:
     return out
 
 
-def load_config(cls: type[T], path: str | Path | None = None, overrides: typing.Iterable[str] = ()) -> T:
-    """Defaults of `cls`, updated by the YAML at `path`, then by ``KEY=VALUE`` overrides."""
+def load_config(cls: type[T], path: str | Path | None = None, overrides: typing.Iterable[str] = (),
+                options: typing.Mapping[str, tuple[str, Any]] | None = None) -> T:
+    """Defaults of `cls`, updated by the YAML at `path`, then by ``KEY=VALUE`` overrides, then by the
+    command-line `options` ({dotted key: (option name, value)}, e.g. {"fixed_lag.lag_s": ("--lag", 5.0)}),
+    whose errors name the option."""
     data = to_dict(cls())
     source = "defaults"
     if path is not None:
@@ -175,4 +217,13 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: typing.
         _set_dotted(extra, k, v)
     if extra:
         source = "--set"
-    return _build(cls, merge_dicts(data, extra), source)
+    if not options:
+        return _build(cls, merge_dicts(data, extra), source)
+    data = merge_dicts(data, extra)
+    _build(cls, data, source)
+    for key, (option, value) in options.items():
+        one: dict = {}
+        _set_dotted(one, key, value)
+        data = merge_dicts(data, one)
+        _build(cls, data, option)  # an option's bad value names the option
+    return _build(cls, data, source)

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from vio_cli.backend.solvers import solver_names
+from vio_cli.config import bounded, positive
 from vio_cli.imu.config import StaticInitConfig  # the still-period detection, shared with the front end
 
 ImuFactorKind = Literal["ours", "gtsam"]
@@ -21,17 +22,11 @@ class PriorConfig:
     estimate deserves. Rotation sigmas are about the body axes (Pose3 tangent, rotation first).
     """
 
-    rotation_sigma: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)  # rad
-    position_sigma: float = 1e-3  # m
-    velocity_sigma: float = 1e-2  # m/s
-    bias_gyro_sigma: float = 5e-3  # rad/s
-    bias_acc_sigma: float = 0.1  # m/s^2
-
-    def validate(self) -> None:
-        for k, v in self.__dict__.items():
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if not x > 0:
-                    raise ValueError(k, f"must be positive, got {v}")
+    rotation_sigma: tuple[float, float, float] = positive((1e-3, 1e-3, 1e-3), 10, 'rad')  # rad
+    position_sigma: float = positive(1e-3, 1e6, 'm')  # m
+    velocity_sigma: float = positive(1e-2, 1000, 'm/s')  # m/s
+    bias_gyro_sigma: float = positive(5e-3, 10, 'rad/s')  # rad/s
+    bias_acc_sigma: float = positive(0.1, 100, 'm/s^2')  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -46,13 +41,15 @@ class VisualInertialInitConfig:
     min_features: int = 20
     # px; median parallax of the reference pair once the gyro's rotation is taken out (VINS-Mono: 30 px
     # at 460 px focal length): below, the essential matrix has no baseline to go on (pure rotation, hover)
-    min_parallax_px: float = 20.0
-    ransac_threshold_px: float = 1.5  # essential-matrix and PnP RANSAC, and the bundle adjustment's Huber
+    min_parallax_px: float = positive(20.0, 10_000, 'px')
+    # essential-matrix and PnP RANSAC, and the bundle adjustment's Huber
+    ransac_threshold_px: float = positive(1.5, 1000, 'px')
     min_pnp_points: int = 8  # triangulated features a keyframe must see for its PnP
     # deg; features seen under less parallax stay out of the bundle adjustment (ill-determined depth)
     min_triangulation_angle_deg: float = 2.0
-    max_reprojection_px: float = 3.0  # RMS after the bundle adjustment (and after the refinement)
-    max_gyro_bias: float = 0.2  # rad/s; a larger bias means the visual rotations are wrong
+    # RMS after the bundle adjustment (and after the refinement)
+    max_reprojection_px: float = positive(3.0, 10_000, 'px')
+    max_gyro_bias: float = positive(0.2, 10, 'rad/s')  # rad/s; a larger bias means the visual rotations are wrong
     # condition number of the whitened, column-normalised linear alignment (VINS-Mono eq. 18)
     max_condition: float = 1.0e6
     max_gravity_error: float = 0.1  # relative; |g| of the free alignment must be within this of 9.81
@@ -86,9 +83,8 @@ class VisualInertialInitConfig:
         for k in ("min_features", "min_pnp_points", "gravity_iterations"):
             if getattr(self, k) < 1:
                 raise ValueError(k, f"must be >= 1, got {getattr(self, k)}")
-        for k in ("min_parallax_px", "ransac_threshold_px", "min_triangulation_angle_deg", "max_reprojection_px",
-                  "max_gyro_bias", "max_condition", "max_gravity_error", "max_scale_sigma", "max_acc_bias_sigma",
-                  "gravity_sigma_floor_rad", "velocity_sigma_floor", "refine_velocity_sigma",
+        for k in ("min_triangulation_angle_deg", "max_condition", "max_gravity_error", "max_scale_sigma",
+                  "max_acc_bias_sigma", "gravity_sigma_floor_rad", "velocity_sigma_floor", "refine_velocity_sigma",
                   "refine_bias_acc_sigma"):
             if not getattr(self, k) > 0:
                 raise ValueError(k, f"must be positive, got {getattr(self, k)}")
@@ -104,7 +100,7 @@ class VisualInertialInitConfig:
 class VisionConfig:
     """Structureless vision factors (Sec. VII, App. D): GTSAM SmartProjectionPoseFactorCal3_S2."""
 
-    sigma_px: float = 1.0
+    sigma_px: float = positive(1.0, 1000, 'px')
     # HESSIAN: Schur complement on the point (the classic form); JACOBIAN_SVD: the null-space
     # projection of App. D (eq. 99), i.e. the factor E^perp(u - F dT).
     # JACOBIAN_SVD (default) keeps the factor in Jacobian form, which QR elimination (below) needs
@@ -126,16 +122,16 @@ class VisionConfig:
     # while the vehicle stands still (vibrating), near-zero baselines triangulate to valid but
     # wildly uncertain points whose Schur complements make the system numerically indefinite
     # (EuRoC V1_02's still start: IndeterminateLinearSystem). 0 = no gate.
-    min_parallax_px: float = 5.0
+    min_parallax_px: float = bounded(5.0, 0, 10_000, unit='px')
     # ... and once the estimated camera centres of its first and newest observation are this far
     # apart: the pixel gate alone lets pixel noise through over a long still start (the largest of
     # many noisy displacements passes 5 px), and a triangulation from a zero baseline has an
     # unconstrained depth whose Schur complement (HESSIAN) is numerically indefinite. 0 = no gate.
-    min_baseline_m: float = 0.02
+    min_baseline_m: float = bounded(0.02, 0, 1000, unit='m')
     # triangulations further than this from a camera count as degenerate (zeroed factor)
-    landmark_distance_threshold: float = 100.0  # m
+    landmark_distance_threshold: float = positive(100.0, 1e6, 'm')  # m
     # a triangulated point whose reprojection error exceeds this in any view is rejected as an outlier
-    dynamic_outlier_rejection_threshold: float = 8.0  # px
+    dynamic_outlier_rejection_threshold: float = positive(8.0, 10_000, 'px')  # px
     # retriangulate when a camera pose moved more than this since the last triangulation
     retriangulation_threshold: float = 1e-5
     rank_tolerance: float = 1.0
@@ -147,21 +143,14 @@ class VisionConfig:
     growth: Literal["affected-keys", "replace"] = "replace"
 
     def validate(self) -> None:
-        if not self.sigma_px > 0:
-            raise ValueError("sigma_px", f"must be positive, got {self.sigma_px}")
-        if not self.min_parallax_px >= 0:
-            raise ValueError("min_parallax_px", f"must be >= 0, got {self.min_parallax_px}")
-        if not self.min_baseline_m >= 0:
-            raise ValueError("min_baseline_m", f"must be >= 0, got {self.min_baseline_m}")
         if self.max_track_gap < 0:
             raise ValueError("max_track_gap", f"must be >= 0, got {self.max_track_gap}")
         if self.max_track_span < 0:
             raise ValueError("max_track_span", f"must be >= 0, got {self.max_track_span}")
         if self.min_observations < 2:
             raise ValueError("min_observations", f"must be at least 2, got {self.min_observations}")
-        for k in ("landmark_distance_threshold", "dynamic_outlier_rejection_threshold", "rank_tolerance"):
-            if not getattr(self, k) > 0:
-                raise ValueError(k, f"must be positive, got {getattr(self, k)}")
+        if not self.rank_tolerance > 0:
+            raise ValueError("rank_tolerance", f"must be positive, got {self.rank_tolerance}")
 
 
 @dataclass(frozen=True)
@@ -178,17 +167,16 @@ class NoMotionConfig:
     enabled: bool = True
     # px; noise alone moves a feature by a median of 1.67 sigma_px (two Gaussian pixels): below 2.5
     # for the 1 px of vio simulate, where motion moves features by tens of px per keyframe
-    max_median_px: float = 2.5
+    max_median_px: float = positive(2.5, 10_000, 'px')
     max_rotation_rad: float = 0.005  # |Log dR| of the preintegrated interval
     min_features: int = 10  # features seen at both keyframes needed to tell
-    velocity_sigma: float = 0.001  # m/s
-    rotation_sigma: float = 0.001  # rad, X(i-1) to X(i)
-    position_sigma: float = 0.001  # m
+    velocity_sigma: float = positive(0.001, 1000, 'm/s')  # m/s
+    rotation_sigma: float = positive(0.001, 10, 'rad')  # rad, X(i-1) to X(i)
+    position_sigma: float = positive(0.001, 1e6, 'm')  # m
 
     def validate(self) -> None:
-        for k in ("max_median_px", "max_rotation_rad", "velocity_sigma", "rotation_sigma", "position_sigma"):
-            if not getattr(self, k) > 0:
-                raise ValueError(k, f"must be positive, got {getattr(self, k)}")
+        if not self.max_rotation_rad > 0:
+            raise ValueError("max_rotation_rad", f"must be positive, got {self.max_rotation_rad}")
         if self.min_features < 1:
             raise ValueError("min_features", f"must be >= 1, got {self.min_features}")
 
@@ -233,7 +221,7 @@ class Isam2Config:
     # re-eliminate every clique from it to the root, i.e. all keyframes since, so a window bounds the
     # work of every update. The final estimate relinearises everything once (final_relinearizations).
     # 0 = no window
-    relinearize_window_s: float = 5.0
+    relinearize_window_s: float = bounded(5.0, 0, 1e6, unit='s')
     # further isam.update() calls without new factors after each keyframe (the paper used ten
     # iterations in total in Sec. VIII-B)
     extra_iterations: int = 0
@@ -269,8 +257,6 @@ class Isam2Config:
             raise ValueError("relinearize_skip", "must be >= 1")
         if self.extra_iterations < 0:
             raise ValueError("extra_iterations", "must be >= 0")
-        if not self.relinearize_window_s >= 0:
-            raise ValueError("relinearize_window_s", f"must be >= 0, got {self.relinearize_window_s}")
         if self.final_relinearizations < 0:
             raise ValueError("final_relinearizations", "must be >= 0")
 
@@ -300,7 +286,7 @@ class FixedLagConfig:
 
     # s; keyframes older than (newest - lag_s) are marginalised. Keep it above the longest feature
     # gap: a window of IMU factors only passes no vision information on, and the estimate drifts off
-    lag_s: float = 5.0
+    lag_s: float = positive(5.0, 100_000, 's')
     # in place of isam2.relinearize_threshold: a leaving keyframe's factors are marginalised at its
     # linearisation point, which then stays in the window's prior for good, so the window is kept
     # tightly linearised (cheap: it is short). Measured on a 2.5 s feature gap: ATE 0.10 m at 1 cm
@@ -309,8 +295,6 @@ class FixedLagConfig:
         rotation=0.01, position=0.01, velocity=0.01, bias_acc=0.01, bias_gyro=0.01))
 
     def validate(self) -> None:
-        if not self.lag_s > 0:
-            raise ValueError("lag_s", f"must be positive (seconds), got {self.lag_s}")
         try:
             self.relinearize_threshold.validate()
         except ValueError as exc:
@@ -329,14 +313,9 @@ class OutputConfig:
 class LimitsConfig:
     """Estimates beyond these are a numerical failure (exit 3), not a result."""
 
-    max_gyro_bias: float = 0.5  # rad/s
-    max_acc_bias: float = 2.0  # m/s^2
-    max_speed: float = 50.0  # m/s
-
-    def validate(self) -> None:
-        for k, v in self.__dict__.items():
-            if not v > 0:
-                raise ValueError(k, f"must be positive, got {v}")
+    max_gyro_bias: float = positive(0.5, 100, 'rad/s')  # rad/s
+    max_acc_bias: float = positive(2.0, 1000, 'm/s^2')  # m/s^2
+    max_speed: float = positive(50.0, 1e5, 'm/s')
 
 
 @dataclass(frozen=True)
@@ -351,7 +330,7 @@ class OptimizeConfig:
     # allow a problem without any vision factor (an IMU-only estimate); otherwise such input is refused
     imu_only: bool = False
     # GTSAM ImuFactor only: covariance of the position integration (small: our model has none)
-    integration_sigma: float = 1e-4
+    integration_sigma: float = positive(1e-4, 1000)
     prior: PriorConfig = field(default_factory=PriorConfig)
     vision: VisionConfig = field(default_factory=VisionConfig)
     no_motion: NoMotionConfig = field(default_factory=NoMotionConfig)
@@ -366,8 +345,6 @@ class OptimizeConfig:
     def validate(self) -> None:
         if self.solver not in solver_names():
             raise ValueError("solver", f"must be one of {', '.join(solver_names())}; got {self.solver!r}")
-        if not self.integration_sigma > 0:
-            raise ValueError("integration_sigma", f"must be positive, got {self.integration_sigma}")
         if self.vision.linearization_mode == "HESSIAN" and self.isam2.factorization == "QR":
             # QR eliminates Jacobian factors: a Hessian one is converted by a Cholesky of its information,
             # and a smart factor's Schur complement is singular (rank 2m - 3 over 6m pose dimensions)

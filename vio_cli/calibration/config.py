@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vio_cli.config import bounded, positive
+
 
 @dataclass(frozen=True)
 class PairConfig:
@@ -20,7 +22,7 @@ class PairConfig:
     min_common_features: int = 20  # fewer features tracked through both frames: skip the pair
     min_inliers: int = 15  # fewer RANSAC inliers: skip the pair
     # pairs whose visual rotation is smaller carry little information about R_BC: skipped
-    min_rotation_deg: float = 0.5
+    min_rotation_deg: float = bounded(0.5, 0, 180, unit='deg')
 
     def validate(self) -> None:
         if self.pair_spacing < 1 or self.frame_stride < 1:
@@ -29,8 +31,6 @@ class PairConfig:
             raise ValueError("repeat_max_mean_abs_diff", "must be >= 0")
         if self.min_inliers < 5 or self.min_common_features < self.min_inliers:
             raise ValueError("min_inliers", "needs 5 <= min_inliers <= min_common_features")
-        if self.min_rotation_deg < 0:
-            raise ValueError("min_rotation_deg", "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class VisualRotationConfig:
     # recoverPose; degenerate without translation); auto: both, and the essential matrix's rotation
     # only where it explains clearly more correspondences (parallax that a pure rotation cannot fit)
     method: Literal["auto", "rotation-only", "essential"] = "rotation-only"
-    threshold_px: float = 1.0  # inlier threshold (undistorted pixels)
+    threshold_px: float = positive(1.0, 1000, 'px')  # inlier threshold (undistorted pixels)
     ransac_iterations: int = 200  # rotation-only hypotheses (2 points each)
     confidence: float = 0.999  # essential-matrix RANSAC
     # auto: take the essential matrix's rotation when the rotation-only fit keeps fewer than this
@@ -48,11 +48,9 @@ class VisualRotationConfig:
     auto_inlier_fraction: float = 0.9
     # ... and only if its rotation is within this angle of the rotation-only one (else it is degenerate)
     auto_max_disagreement_deg: float = 2.0
-    seed: int = 0  # RANSAC sampling
+    seed: int = bounded(0, 0, 2**32 - 1)  # RANSAC sampling
 
     def validate(self) -> None:
-        if self.threshold_px <= 0:
-            raise ValueError("threshold_px", "must be positive")
         if self.ransac_iterations < 1:
             raise ValueError("ransac_iterations", "must be at least 1")
         if not 0 < self.confidence < 1:
@@ -67,8 +65,10 @@ class VisualRotationConfig:
 class AlignmentConfig:
     """The rotation R_BC, the time offset and the gyro bias from the pairs' rotations."""
 
-    max_offset_s: float = 0.1  # the grid search spans [-max_offset_s, +max_offset_s] (t_imu = t_cam + offset)
-    grid_step_s: float = 0.002  # grid spacing; Gauss-Newton refines the best grid point to sub-millisecond
+    # the grid search spans [-max_offset_s, +max_offset_s] (t_imu = t_cam + offset)
+    max_offset_s: float = bounded(0.1, 0, 10, unit='s')
+    # grid spacing; Gauss-Newton refines the best grid point to sub-millisecond
+    grid_step_s: float = positive(0.002, 1, 's')
     # grid cost: mean of the smallest grid_trim_fraction of the squared residuals (robust to bad pairs)
     grid_trim_fraction: float = 0.8
     # gyro bias: auto = the mean over a still start of imu0 if there is one, else estimated jointly;
@@ -87,10 +87,6 @@ class AlignmentConfig:
     outlier_k: float = 6.0
 
     def validate(self) -> None:
-        if self.max_offset_s < 0:
-            raise ValueError("max_offset_s", "must be >= 0")
-        if self.grid_step_s <= 0:
-            raise ValueError("grid_step_s", "must be positive")
         if not 0 < self.grid_trim_fraction <= 1:
             raise ValueError("grid_trim_fraction", "must be in (0, 1]")
         if self.max_iterations < 1:

@@ -7,6 +7,8 @@ import typing
 import click
 from rich.console import Console
 
+from vio_cli.config import Range, field_range
+
 # diagnostics and tables go to stderr so that stdout stays clean for pipes
 console = Console(stderr=True)
 
@@ -16,7 +18,38 @@ def choices(config_class, key: str) -> tuple[str, ...]:
     return typing.get_args(typing.get_type_hints(config_class)[key])
 
 
-def parse_vector3(value: str | None, name: str) -> tuple[float, float, float] | None:
+class Number(click.ParamType):
+    """A command-line number: finite and inside its physical Range (the same check and wording as a config
+    key's; click's usage error names the option)."""
+
+    name = "number"
+
+    def __init__(self, rng: Range, integer: bool = False):
+        self.range = rng
+        self.integer = integer
+
+    def get_metavar(self, param, ctx=None) -> str:
+        return "INTEGER" if self.integer else "NUMBER"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str):
+            try:
+                value = int(value) if self.integer else float(value)
+            except ValueError:
+                self.fail(f"expected {'an integer' if self.integer else 'a number'} in {self.range}, got {value!r}",
+                          param, ctx)
+        problem = self.range.problem(value)
+        if problem is not None:
+            self.fail(problem, param, ctx)
+        return value
+
+
+def config_number(config_class, key: str, integer: bool = False) -> Number:
+    """The option type of config key `key` of `config_class`: its declared Range (one source for both)."""
+    return Number(field_range(config_class, key), integer)
+
+
+def parse_vector3(value: str | None, name: str, rng: Range | None = None) -> tuple[float, float, float] | None:
     if value is None:
         return None
     try:
@@ -25,6 +58,8 @@ def parse_vector3(value: str | None, name: str) -> tuple[float, float, float] | 
         raise click.BadParameter(f"expected X,Y,Z numbers, got {value!r}", param_hint=name) from None
     if len(v) != 3 or not all(abs(x) < float("inf") for x in v):
         raise click.BadParameter(f"expected three finite numbers X,Y,Z, got {value!r}", param_hint=name)
+    if rng is not None and rng.problem(v) is not None:
+        raise click.BadParameter(rng.problem(v), param_hint=name)
     return v
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vio_cli.config import bounded, positive
+
 AlignmentMethod = Literal["posyaw", "se3", "sim3", "none"]
 
 
@@ -16,25 +18,19 @@ class AssociationConfig:
     # the nearest one (2.5 ms away at 200 Hz: 2.5 mm at 1 m/s) would inflate the NEES of the
     # well-known first keyframes. nearest: snap to the closest sample (evo's default, nearest_time).
     method: Literal["nearest", "interpolate"] = "interpolate"
-    max_diff_s: float = 0.01  # largest accepted time difference of a pair (seconds)
-
-    def validate(self) -> None:
-        if not self.max_diff_s > 0:
-            raise ValueError("max_diff_s", "must be a positive number of seconds")
+    max_diff_s: float = positive(0.01, 1000, 's')  # largest accepted time difference of a pair (seconds)
 
 
 @dataclass(frozen=True)
 class RpeConfig:
     # evo's default: consecutive poses (never empty, also for sparse keyframes); seconds and
     # meters compare estimates of different rates
-    delta: float = 1.0
+    delta: float = positive(1.0, 1e9)
     unit: Literal["frames", "seconds", "meters"] = "frames"
     rel_tol: float = 0.1  # accepted relative deviation of a pair's spacing from delta (seconds, meters)
     all_pairs: bool = False  # False: consecutive, non-overlapping pairs (evo's default)
 
     def validate(self) -> None:
-        if not self.delta > 0:
-            raise ValueError("delta", "must be positive")
         if self.unit == "frames" and float(self.delta) != int(self.delta):
             raise ValueError("delta", "must be a whole number of frames when unit is frames")
         if not 0 < self.rel_tol < 1:
@@ -45,14 +41,12 @@ class RpeConfig:
 class RelativeErrorConfig:
     # sub-trajectory lengths in metres (e.g. the paper's Fig. 15: 10, 40, 90, 160, 250, 360);
     # empty: segment_fractions of the ground truth's path length
-    segment_lengths_m: tuple[float, ...] = ()
+    segment_lengths_m: tuple[float, ...] = positive((), 1e7, 'm')
     segment_fractions: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5)
     max_length_deviation: float = 0.2  # an end is accepted when its GT distance is within this * L of start + L
     align: Literal["posyaw", "se3"] = "posyaw"  # how each sub-trajectory is aligned at its start
 
     def validate(self) -> None:
-        if any(not x > 0 for x in self.segment_lengths_m):
-            raise ValueError("segment_lengths_m", "must be positive lengths in metres")
         if not self.segment_lengths_m and not self.segment_fractions:
             raise ValueError("segment_fractions", "must not be empty when segment_lengths_m is empty")
         if any(not 0 < x <= 1 for x in self.segment_fractions):
@@ -78,11 +72,7 @@ class NeesConfig:
 @dataclass(frozen=True)
 class PlotConfig:
     enabled: bool = True
-    dpi: int = 110
-
-    def validate(self) -> None:
-        if self.dpi < 20:
-            raise ValueError("dpi", "must be at least 20")
+    dpi: int = bounded(110, 20, 2000)
 
 
 @dataclass(frozen=True)

@@ -5,19 +5,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vio_cli.config import bounded, positive
+
 
 @dataclass(frozen=True)
 class DetectionConfig:
     detector: Literal["fast", "shi-tomasi"] = "fast"
-    max_features: int = 150
+    max_features: int = bounded(150, 1, 100_000)
     # the image is split into grid_cols x grid_rows cells, each holding at most
     # ceil(max_features / cells) tracks, so that features spread over the whole image
     grid_cols: int = 8
     grid_rows: int = 5
-    min_distance_px: float = 15.0  # between a new feature and any other feature (full-resolution pixels)
-    border_px: int = 10  # no detections closer than this to the image border
-    fast_threshold: int = 15  # FAST intensity threshold (0-255)
-    shi_tomasi_quality: float = 0.01  # cv2.goodFeaturesToTrack qualityLevel
+    # between a new feature and any other feature (full-resolution pixels)
+    min_distance_px: float = bounded(15.0, 0, 10_000, unit='px')
+    border_px: int = bounded(10, 0, 10_000, unit='px')  # no detections closer than this to the image border
+    fast_threshold: int = bounded(15, 0, 255)  # FAST intensity threshold (0-255)
+    shi_tomasi_quality: float = bounded(0.01, 0, 1, lo_open=True)  # cv2.goodFeaturesToTrack qualityLevel
     # FAST candidates ranked by their Shi-Tomasi score (the smaller eigenvalue of the gradient matrix
     # over eigen_block_size pixels), those below min_eigen_quality times the image's best (99th
     # percentile) dropped: a threshold relative to the image's contrast. 0: ranked by FAST's score
@@ -33,12 +36,8 @@ class DetectionConfig:
     min_features_when_blurred: int = 20
 
     def validate(self) -> None:
-        if self.max_features < 1:
-            raise ValueError("max_features", "must be at least 1")
         if self.grid_cols < 1 or self.grid_rows < 1:
             raise ValueError("grid_cols", "grid_cols and grid_rows must be at least 1")
-        if self.min_distance_px < 0 or self.border_px < 0:
-            raise ValueError("min_distance_px", "min_distance_px and border_px must be >= 0")
         if not 0 < self.replenish_below <= 1:
             raise ValueError("replenish_below", "must be in (0, 1]")
         if not 0 <= self.min_eigen_quality < 1:
@@ -51,8 +50,6 @@ class DetectionConfig:
             raise ValueError("blur_window", "must be at least 3")
         if self.min_features_when_blurred < 0:
             raise ValueError("min_features_when_blurred", "must be >= 0")
-        if not 0 <= self.fast_threshold <= 255:
-            raise ValueError("fast_threshold", "must be in [0, 255]")
 
 
 @dataclass(frozen=True)
@@ -63,7 +60,7 @@ class TrackingConfig:
     # still period at the start of imu0 (vio_cli.imu.still; else gyro_bias); groundtruth = the dataset's
     # ground-truth bias (a study mode); config = gyro_bias as given
     gyro_bias_source: Literal["static-start", "groundtruth", "config"] = "static-start"
-    gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s
+    gyro_bias: tuple[float, float, float] = bounded((0.0, 0.0, 0.0), -10, 10, unit='rad/s')  # rad/s
     # stop using the gyro when its rotation does not explain the images' over this many turning
     # frames (a wrong cam0 T_BS rotation or time offset; FeatureTracker._check_gyro); 0: never check
     gyro_check_frames: int = 10
@@ -74,7 +71,8 @@ class TrackingConfig:
     anchor_keyframes: bool = True
     anchor_win_size: int = 7  # KLT window and pyramid levels of the refinement
     anchor_levels: int = 1
-    anchor_max_shift_px: float = 2.0  # a track whose anchored position moves more than this is dropped
+    # a track whose anchored position moves more than this is dropped
+    anchor_max_shift_px: float = positive(2.0, 1000, 'px')
     anchor_keep_unrefined: bool = True  # a track whose refinement fails keeps its frame-to-frame position
     # without a gyro prediction, predict each feature from its image velocity over the last frame
     # pair (the median one for new features): handheld turns move 20-60 px per frame
@@ -93,15 +91,15 @@ class TrackingConfig:
     # a track that moves less than static_max_motion_px while the scene (the median track) moves
     # more than static_scene_motion_px in the image is static in the image (a text overlay, the
     # vehicle's body): dropped, and no feature is detected there again. 0 turns the check off
-    static_max_motion_px: float = 1.5
-    static_scene_motion_px: float = 40.0
+    static_max_motion_px: float = bounded(1.5, 0, 10_000, unit='px')
+    static_scene_motion_px: float = bounded(40.0, 0, 10_000, unit='px')
     # ... and pixels whose grey level changes by at most static_max_change over static_frames
     # consecutive frames in which the scene moved more than static_min_motion_px (vio_cli.frontend.static);
     # both regions, grown by static_margin_px, hold no feature
-    static_max_change: float = 3.0
+    static_max_change: float = bounded(3.0, 0, 255)
     static_frames: int = 8
-    static_min_motion_px: float = 3.0
-    static_margin_px: float = 10.0
+    static_min_motion_px: float = bounded(3.0, 0, 10_000, unit='px')
+    static_margin_px: float = bounded(10.0, 0, 10_000, unit='px')
     # pyramidal KLT without a rotation prediction (first frame pairs, no IMU, use_gyro false) ...
     win_size: int = 21
     max_level: int = 3
@@ -112,10 +110,10 @@ class TrackingConfig:
     win_size_gyro: int = 7
     max_level_gyro: int = 3
     max_iterations: int = 20
-    epsilon: float = 0.03
-    min_eigen_threshold: float = 1e-4
+    epsilon: float = positive(0.03, 100)
+    min_eigen_threshold: float = bounded(1e-4, 0, 1)
     # forward-backward check: track back to the previous frame, drop if it misses by more than this
-    forward_backward_px: float = 1.0
+    forward_backward_px: float = positive(1.0, 1000, 'px')
 
     def validate(self) -> None:
         for key in ("win_size", "win_size_gyro"):
@@ -124,10 +122,8 @@ class TrackingConfig:
         for key in ("max_level", "max_level_gyro"):
             if not 0 <= getattr(self, key) <= 8:
                 raise ValueError(key, "must be in [0, 8]")
-        if self.max_iterations < 1 or self.epsilon <= 0:
-            raise ValueError("max_iterations", "max_iterations and epsilon must be positive")
-        if self.forward_backward_px <= 0:
-            raise ValueError("forward_backward_px", "must be positive")
+        if self.max_iterations < 1:
+            raise ValueError("max_iterations", "must be positive")
         if self.gyro_check_frames < 0:
             raise ValueError("gyro_check_frames", "must be >= 0")
         if not 0 <= self.detect_between_keyframes_below <= 1:
@@ -141,12 +137,6 @@ class TrackingConfig:
             raise ValueError("anchor_levels", "must be in [0, 8]")
         if self.anchor_win_size < 3 or self.anchor_win_size % 2 == 0:
             raise ValueError("anchor_win_size", "must be an odd integer >= 3")
-        if self.anchor_max_shift_px <= 0:
-            raise ValueError("anchor_max_shift_px", "must be positive")
-        for key in ("static_max_motion_px", "static_scene_motion_px", "static_max_change", "static_min_motion_px",
-                    "static_margin_px"):
-            if getattr(self, key) < 0:
-                raise ValueError(key, "must be >= 0")
         if self.static_frames < 1:
             raise ValueError("static_frames", "must be at least 1")
 
@@ -158,17 +148,14 @@ class OutlierConfig:
     method: Literal["two-point", "five-point", "none"] = "two-point"
     # distance to the epipolar line (undistorted pixels) between consecutive frames (a gross-error
     # filter: frame-to-frame KLT under blur and a rolling shutter is only good to a pixel or two) ...
-    threshold_px: float = 2.0
+    threshold_px: float = positive(2.0, 1000, 'px')
     # ... and between consecutive keyframes, on the observations the back end gets
-    keyframe_threshold_px: float = 0.7
+    keyframe_threshold_px: float = positive(0.7, 1000, 'px')
     confidence: float = 0.999
     max_iterations: int = 64  # two-point hypotheses, evaluated all at once
     min_points: int = 8  # below this, no rejection
 
     def validate(self) -> None:
-        for key in ("threshold_px", "keyframe_threshold_px"):
-            if getattr(self, key) <= 0:
-                raise ValueError(key, "must be positive")
         if not 0 < self.confidence < 1:
             raise ValueError("confidence", "must be in (0, 1)")
         if self.max_iterations < 1:
@@ -182,20 +169,18 @@ class KeyframeConfig:
     # a frame becomes a keyframe when any of these holds (the first frame always is):
     # median rotation-compensated angle between a track's bearings now and at the last keyframe
     # (degrees: the same at any resolution; 3 deg is 24 px at EuRoC's 458 px focal length)
-    min_parallax_deg: float = 3.0
+    min_parallax_deg: float = positive(3.0, 180, 'deg')
     min_tracked_fraction: float = 0.6  # fraction of the last keyframe's tracks still alive drops below
-    max_time_gap_s: float = 3.0  # time since the last keyframe exceeds
-    min_time_gap_s: float = 0.0  # never two keyframes closer than this
+    max_time_gap_s: float = positive(3.0, 100_000, 's')  # time since the last keyframe exceeds
+    min_time_gap_s: float = bounded(0.0, 0, 100_000, unit='s')  # never two keyframes closer than this
     # tracks.csv keeps tracks observed in at least this many keyframes (one view constrains nothing)
     min_track_keyframes: int = 2
 
     def validate(self) -> None:
-        if self.min_parallax_deg <= 0:
-            raise ValueError("min_parallax_deg", "must be positive")
         if not 0 <= self.min_tracked_fraction <= 1:
             raise ValueError("min_tracked_fraction", "must be in [0, 1]")
-        if self.max_time_gap_s <= 0 or self.min_time_gap_s < 0 or self.min_time_gap_s >= self.max_time_gap_s:
-            raise ValueError("max_time_gap_s", "needs 0 <= min_time_gap_s < max_time_gap_s")
+        if self.min_time_gap_s >= self.max_time_gap_s:
+            raise ValueError("max_time_gap_s", "needs min_time_gap_s < max_time_gap_s")
         if self.min_track_keyframes < 1:
             raise ValueError("min_track_keyframes", "must be at least 1")
 
@@ -205,14 +190,14 @@ class ImageConfig:
     stride: int = 1  # use every stride-th frame of cam0/data.csv
     downscale: int = 1  # track on images sub-sampled by this factor (1, 2 or 4); output stays full-resolution
     # images wider than this are sub-sampled further (2x, 4x) before tracking; 0: never
-    max_width_px: int = 800
+    max_width_px: int = bounded(800, 0, 100_000, unit='px')
     # skip a frame that is bit for bit the previous one (sent twice by the camera app or driver)
     skip_repeated: bool = True
     clahe: bool = False  # contrast-limited histogram equalisation, for dark images
     # normalise the local mean and contrast over boxes of this radius (full-resolution pixels) before
     # tracking: robust to exposure changes and vignetting (KLT assumes constant grey levels); 0: off
-    normalize_radius_px: float = 0.0
-    clahe_clip_limit: float = 3.0
+    normalize_radius_px: float = bounded(0.0, 0, 10_000, unit='px')
+    clahe_clip_limit: float = positive(3.0, 1000)
     clahe_tiles: int = 8
     on_bad_image: Literal["stop", "skip"] = "stop"  # a missing/unreadable image: error, or warn and skip
 
@@ -221,10 +206,8 @@ class ImageConfig:
             raise ValueError("stride", "must be at least 1")
         if self.downscale not in (1, 2, 4):
             raise ValueError("downscale", "must be 1, 2 or 4")
-        if self.max_width_px < 0:
-            raise ValueError("max_width_px", "must be >= 0 (0: never sub-sample)")
-        if self.clahe_clip_limit <= 0 or self.clahe_tiles < 1:
-            raise ValueError("clahe_clip_limit", "clahe_clip_limit and clahe_tiles must be positive")
+        if self.clahe_tiles < 1:
+            raise ValueError("clahe_tiles", "must be positive")
 
 
 @dataclass(frozen=True)

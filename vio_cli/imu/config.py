@@ -4,28 +4,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from vio_cli.config import positive
 from vio_cli.data import ImuSensor
+from vio_cli.data.ranges import NOISE_DENSITY
 from vio_cli.imu.noise import ImuNoise
+
+# the noise densities of real IMUs are 1e-5 .. 1e-1 (rad/s or m/s^2 per sqrt(Hz)); far above, the noise
+# swamps every signal and the covariance propagation overflows (also the range of imu0/sensor.yaml's)
+MAX_NOISE = NOISE_DENSITY.hi
 
 
 @dataclass(frozen=True)
 class NoiseOverrides:
-    """null keys keep the value of the IMU's calibration (imu0/sensor.yaml)."""
+    """null keys keep the value of the IMU's calibration (imu0/sensor.yaml); continuous-time densities."""
 
-    gyro_noise_density: float | None = None
-    acc_noise_density: float | None = None
-    gyro_random_walk: float | None = None
-    acc_random_walk: float | None = None
-
-    def validate(self) -> None:
-        for k, v in self.__dict__.items():
-            if v is not None and not 0 < v <= MAX_NOISE:
-                raise ValueError(k, f"must be in (0, {MAX_NOISE:g}] (continuous-time density, SI units), got {v}")
-
-
-# the noise densities of real IMUs are 1e-5 .. 1e-1 (rad/s or m/s^2 per sqrt(Hz)); far above, the noise
-# swamps every signal and the covariance propagation overflows
-MAX_NOISE = 100.0
+    gyro_noise_density: float | None = positive(None, MAX_NOISE, "rad/(s sqrt(Hz))")
+    acc_noise_density: float | None = positive(None, MAX_NOISE, "m/(s^2 sqrt(Hz))")
+    gyro_random_walk: float | None = positive(None, MAX_NOISE, "rad/(s^2 sqrt(Hz))")
+    acc_random_walk: float | None = positive(None, MAX_NOISE, "m/(s^3 sqrt(Hz))")
 
 
 @dataclass(frozen=True)
@@ -34,11 +30,7 @@ class ImuConfig:
 
     noise: NoiseOverrides = field(default_factory=NoiseOverrides)
     # magnitude of world gravity, pointing along -z of the world (EuRoC and GTSAM's MakeSharedU)
-    gravity: float = 9.81
-
-    def validate(self) -> None:
-        if not 0 < self.gravity <= 100:
-            raise ValueError("gravity", f"must be in (0, 100] m/s^2, got {self.gravity}")
+    gravity: float = positive(9.81, 100, 'm/s^2')
 
     def resolve(self, sensor: ImuSensor) -> ImuNoise:
         base = ImuNoise.from_sensor(sensor)
@@ -55,13 +47,8 @@ class StaticInitConfig:
     *means* of sliding windows: they must stay within these bounds of the reference window.
     """
 
-    window_s: float = 0.5  # sliding window length (windows overlap by half)
-    max_acc_mean_change: float = 0.15  # m/s^2
-    max_gyro_mean_change: float = 0.02  # rad/s
-    max_gyro_bias: float = 0.2  # rad/s, a larger mean rate is rotation, not bias
-    min_duration_s: float = 1.0  # a still period shorter than this is not enough
-
-    def validate(self) -> None:
-        for k, v in self.__dict__.items():
-            if not v > 0:
-                raise ValueError(k, f"must be positive, got {v}")
+    window_s: float = positive(0.5, 60, 's')  # sliding window length (windows overlap by half)
+    max_acc_mean_change: float = positive(0.15, 100, 'm/s^2')  # m/s^2
+    max_gyro_mean_change: float = positive(0.02, 10, 'rad/s')  # rad/s
+    max_gyro_bias: float = positive(0.2, 10, 'rad/s')  # rad/s, a larger mean rate is rotation, not bias
+    min_duration_s: float = positive(1.0, 3600, 's')  # a still period shorter than this is not enough

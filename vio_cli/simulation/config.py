@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vio_cli.config import bounded, check_ranges, positive
 from vio_cli.geometry.rigid import rigid_transform_problem
 
 PRESETS = ("circle", "figure_eight", "hover", "fast_rotation")
@@ -32,6 +33,10 @@ EUROC_CAM0_T_BS = (0.0148655429818, -0.999880929698, 0.00414029679422, -0.021640
                    0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768,
                    -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949,
                    0.0, 0.0, 0.0, 1.0)
+
+
+# a simulated recording longer than a day (17 million IMU samples at 200 Hz) is a typo, not a scenario
+MAX_DURATION_S = 86_400.0
 
 
 def _positive(obj, *names: str) -> None:
@@ -58,41 +63,38 @@ def check_rigid(T: tuple[float, ...], key: str) -> None:
 class CircleConfig:
     """The paper's trajectory: x = r cos(wt), y = r sin(wt), z = z0 + A sin(n w t), yaw = wt."""
 
-    radius: float = 3.0  # m
-    speed: float = 1.0  # m/s, horizontal speed along the circle (w = speed / radius)
-    vertical_amplitude: float = 0.5  # m
+    radius: float = positive(3.0, 10_000, 'm')  # m
+    speed: float = positive(1.0, 100, 'm/s')  # m/s, horizontal speed along the circle (w = speed / radius)
+    vertical_amplitude: float = bounded(0.5, 0, 1000, unit='m')  # m
     vertical_cycles_per_loop: float = 2.0
 
     def validate(self) -> None:
-        _positive(self, "radius", "speed", "vertical_cycles_per_loop")
-        _non_negative(self, "vertical_amplitude")
+        _positive(self, "vertical_cycles_per_loop")
 
 
 @dataclass(frozen=True)
 class FigureEightConfig:
     """Lemniscate of Gerono: x = a sin(wt), y = a/2 sin(2wt); yaw turns at w (the camera sweeps the walls)."""
 
-    half_width: float = 3.0  # m
-    angular_rate: float = 0.3  # rad/s, w
-    vertical_amplitude: float = 0.3  # m
+    half_width: float = positive(3.0, 10_000, 'm')  # m
+    angular_rate: float = positive(0.3, 100, 'rad/s')  # rad/s, w
+    vertical_amplitude: float = bounded(0.3, 0, 1000, unit='m')  # m
     vertical_cycles_per_loop: float = 1.0
 
     def validate(self) -> None:
-        _positive(self, "half_width", "angular_rate", "vertical_cycles_per_loop")
-        _non_negative(self, "vertical_amplitude")
+        _positive(self, "vertical_cycles_per_loop")
 
 
 @dataclass(frozen=True)
 class HoverConfig:
     """Small motion about the centre, the camera facing a wall (yaw ~ yaw_deg)."""
 
-    amplitude: float = 0.15  # m, per axis
-    frequency_hz: float = 0.25
+    amplitude: float = positive(0.15, 1000, 'm')  # m, per axis
+    frequency_hz: float = positive(0.25, 1000, 'Hz')
     yaw_deg: float = 0.0
     yaw_amplitude_deg: float = 10.0
 
     def validate(self) -> None:
-        _positive(self, "amplitude", "frequency_hz")
         _non_negative(self, "yaw_amplitude_deg")
 
 
@@ -100,14 +102,13 @@ class HoverConfig:
 class FastRotationConfig:
     """Near-hover with fast yaw: yaw = mean_yaw_rate t + A sin(2 pi f t); peak rate mean + 2 pi f A."""
 
-    amplitude: float = 0.1  # m, small translation per axis
-    frequency_hz: float = 0.3
-    mean_yaw_rate: float = 1.5  # rad/s
+    amplitude: float = positive(0.1, 1000, 'm')  # m, small translation per axis
+    frequency_hz: float = positive(0.3, 1000, 'Hz')
+    mean_yaw_rate: float = bounded(1.5, -100, 100, unit='rad/s')  # rad/s
     yaw_oscillation_amplitude: float = 0.5  # rad
-    yaw_oscillation_frequency_hz: float = 1.0
+    yaw_oscillation_frequency_hz: float = positive(1.0, 1000, 'Hz')
 
     def validate(self) -> None:
-        _positive(self, "amplitude", "frequency_hz", "yaw_oscillation_frequency_hz")
         _non_negative(self, "yaw_oscillation_amplitude")
 
 
@@ -115,27 +116,24 @@ class FastRotationConfig:
 class AttitudeWobbleConfig:
     """Roll and pitch oscillations added to every preset (they excite the IMU in all axes)."""
 
-    roll_amplitude_deg: float = 5.0
-    roll_frequency_hz: float = 0.17
-    pitch_amplitude_deg: float = 5.0
-    pitch_frequency_hz: float = 0.23
-
-    def validate(self) -> None:
-        _non_negative(self, "roll_amplitude_deg", "pitch_amplitude_deg")
-        _positive(self, "roll_frequency_hz", "pitch_frequency_hz")
+    roll_amplitude_deg: float = bounded(5.0, 0, 90, unit='deg')
+    roll_frequency_hz: float = positive(0.17, 1000, 'Hz')
+    pitch_amplitude_deg: float = bounded(5.0, 0, 90, unit='deg')
+    pitch_frequency_hz: float = positive(0.23, 1000, 'Hz')
 
 
 @dataclass(frozen=True)
 class TrajectoryConfig:
     preset: str = "circle"
-    length_m: float = 120.0  # circle, figure_eight: the duration follows from the path length
-    duration_s: float = 30.0  # hover, fast_rotation
-    max_duration_s: float | None = None  # cut any preset short (vio simulate --duration)
+    length_m: float = positive(120.0, 100_000, 'm')  # circle, figure_eight: the duration follows from the path length
+    duration_s: float = positive(30.0, MAX_DURATION_S, 's')  # hover, fast_rotation
+    max_duration_s: float | None = positive(None, MAX_DURATION_S, 's')  # cut any preset short (vio simulate --duration)
     # the platform at rest, the IMU running, for this long before the motion starts (every EuRoC
     # sequence starts so: the static initialisation's still period, the front end's zero parallax)
-    still_start_s: float = 0.0
-    start_ramp_s: float = 2.0  # s from rest to the preset's motion after a still start (smooth)
-    center: tuple[float, float, float] = (0.0, 0.0, 1.5)  # m, world
+    still_start_s: float = bounded(0.0, 0, 3600, unit='s')
+    # s from rest to the preset's motion after a still start (smooth)
+    start_ramp_s: float = bounded(2.0, 0, 3600, unit='s')
+    center: tuple[float, float, float] = bounded((0.0, 0.0, 1.5), -10_000, 10_000, unit='m')  # m, world
     circle: CircleConfig = field(default_factory=CircleConfig)
     figure_eight: FigureEightConfig = field(default_factory=FigureEightConfig)
     hover: HoverConfig = field(default_factory=HoverConfig)
@@ -145,36 +143,28 @@ class TrajectoryConfig:
     def validate(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError("preset", f"must be one of {', '.join(PRESETS)}; got {self.preset!r}")
-        _positive(self, "length_m", "duration_s")
-        _non_negative(self, "still_start_s", "start_ramp_s")
-        if self.max_duration_s is not None and not self.max_duration_s > 0:
-            raise ValueError("max_duration_s", f"must be positive, got {self.max_duration_s}")
 
 
 @dataclass(frozen=True)
 class ImuSimConfig:
-    rate_hz: float = 200.0
+    rate_hz: float = positive(200.0, 100_000, 'Hz')
     # continuous-time densities (paper footnote 2), also written to imu0/sensor.yaml
-    gyro_noise_density: float = 0.0007  # rad / (s sqrt(Hz))
-    acc_noise_density: float = 0.019  # m / (s^2 sqrt(Hz))
-    gyro_random_walk: float = 0.0004  # rad / (s^2 sqrt(Hz))
-    acc_random_walk: float = 0.012  # m / (s^3 sqrt(Hz))
+    gyro_noise_density: float = positive(0.0007, 100, 'rad/(s sqrt(Hz))')  # rad / (s sqrt(Hz))
+    acc_noise_density: float = positive(0.019, 100, 'm/(s^2 sqrt(Hz))')  # m / (s^2 sqrt(Hz))
+    gyro_random_walk: float = positive(0.0004, 100, 'rad/(s^2 sqrt(Hz))')  # rad / (s^2 sqrt(Hz))
+    acc_random_walk: float = positive(0.012, 100, 'm/(s^3 sqrt(Hz))')  # m / (s^3 sqrt(Hz))
     # switches: false keeps the densities in sensor.yaml but adds no such noise to the samples
     white_noise: bool = True
     bias_random_walk: bool = True
-    initial_gyro_bias: tuple[float, float, float] = (0.002, -0.003, 0.001)  # rad/s
-    initial_acc_bias: tuple[float, float, float] = (0.05, -0.04, 0.03)  # m/s^2
-    gravity: float = 9.81  # m/s^2 along -z of the world
-
-    def validate(self) -> None:
-        _positive(self, "rate_hz", "gyro_noise_density", "acc_noise_density", "gyro_random_walk",
-                  "acc_random_walk", "gravity")
+    initial_gyro_bias: tuple[float, float, float] = bounded((0.002, -0.003, 0.001), -10, 10, unit='rad/s')  # rad/s
+    initial_acc_bias: tuple[float, float, float] = bounded((0.05, -0.04, 0.03), -10, 10, unit='m/s^2')  # m/s^2
+    gravity: float = positive(9.81, 100, 'm/s^2')  # m/s^2 along -z of the world
 
 
 @dataclass(frozen=True)
 class CameraSimConfig:
-    resolution: tuple[int, int] = (752, 480)  # width, height
-    focal_length: float = 315.0  # px (fu = fv)
+    resolution: tuple[int, int] = bounded((752, 480), 1, 100_000, unit='px')  # width, height
+    focal_length: float = positive(315.0, 100_000, 'px')  # px (fu = fv)
     principal_point: tuple[float, float] | None = None  # px; null = the image centre
     # the lens of the rendered images: "pinhole" with radial-tangential distortion (EuRoC), or
     # "equidistant" (fisheye, TUM-VI: r = f theta (1 + k1 theta^2 + ... + k4 theta^8)); in cam0/sensor.yaml
@@ -187,30 +177,31 @@ class CameraSimConfig:
     # is kept up to this angle, even where the pixels fall outside the image rectangle
     max_observation_angle_deg: float = 70.0
     T_BC: tuple[float, ...] = DEFAULT_T_BC  # camera in the body (IMU) frame, row-major 4x4 (= cam0 T_BS)
-    rate_hz: float = 20.0  # camera frames (cam0/data.csv, rendered images)
-    keyframe_rate_hz: float = 2.5  # tracks.csv; rate_hz must be an integer multiple
+    rate_hz: float = positive(20.0, 10_000, 'Hz')  # camera frames (cam0/data.csv, rendered images)
+    keyframe_rate_hz: float = positive(2.5, 10_000, 'Hz')  # tracks.csv; rate_hz must be an integer multiple
     # the camera clock is offset from the IMU clock by this fraction of an IMU period, so keyframes fall
     # between IMU samples as in real data (exercises the partial intervals of preintegration)
     time_offset_imu_periods: float = 0.37
     # the camera's clock runs this far ahead of the IMU's (s), for calibration tests: cam0/data.csv, the PNG
     # names and tracks.csv carry the true mid-exposure time + clock_offset_s; imu0 and the ground truth
     # stay on the IMU clock (the true times), so a calibrator has to find the offset
-    clock_offset_s: float = 0.0
-    max_observations_per_frame: int = 50
+    clock_offset_s: float = bounded(0.0, -1, 1, lo_open=True, hi_open=True, unit='s')
+    max_observations_per_frame: int = bounded(50, 1, 100_000)
     # each track observed at a keyframe is still tracked at the next one (if still visible) with this
     # probability, as a real front end loses features to blur, occlusion and appearance change; a lost
     # landmark can be detected again later, as a new track (a new feature id). 1: tracks live while
     # the landmark stays in view (the paper's scenario)
-    track_survival: float = 1.0
+    track_survival: float = bounded(1.0, 0, 1, lo_open=True)
     # how a keyframe's free observation slots are filled from the newly visible landmarks:
     # "spread" takes, one at a time, the landmark farthest (in the image) from those already
     # observed, as a detector with a minimum feature distance does; new features then land where the
     # scene enters the view and are tracked for as long as they stay in it. "random": uniformly.
     new_feature_selection: Literal["spread", "random"] = "spread"
-    pixel_noise_sigma: float = 1.0  # px, isotropic Gaussian on the undistorted pixels
+    pixel_noise_sigma: float = positive(1.0, 1000, 'px')  # px, isotropic Gaussian on the undistorted pixels
     pixel_noise: bool = True
-    min_depth: float = 0.2  # m
-    border_margin_px: float = 8.0  # a landmark is observed if it projects this far inside the image
+    min_depth: float = positive(0.2, 1000, 'm')  # m
+    # a landmark is observed if it projects this far inside the image
+    border_margin_px: float = bounded(8.0, 0, 10_000, unit='px')
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -223,14 +214,7 @@ class CameraSimConfig:
         return int(round(self.rate_hz / self.keyframe_rate_hz))
 
     def validate(self) -> None:
-        _positive(self, "focal_length", "rate_hz", "keyframe_rate_hz", "pixel_noise_sigma", "min_depth")
-        _non_negative(self, "border_margin_px", "time_offset_imu_periods")
-        if min(self.resolution) <= 0:
-            raise ValueError("resolution", f"must be positive [width, height], got {list(self.resolution)}")
-        if not 0 < self.track_survival <= 1:
-            raise ValueError("track_survival", f"must be in (0, 1], got {self.track_survival}")
-        if self.max_observations_per_frame <= 0:
-            raise ValueError("max_observations_per_frame", f"must be positive, got {self.max_observations_per_frame}")
+        _non_negative(self, "time_offset_imu_periods")
         ratio = self.rate_hz / self.keyframe_rate_hz
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("rate_hz", f"must be an integer multiple of keyframe_rate_hz ({self.keyframe_rate_hz})"
@@ -239,8 +223,6 @@ class CameraSimConfig:
             raise ValueError("camera_model", f"must be one of {', '.join(CAMERA_MODELS)}; got {self.camera_model!r}")
         if not 0 < self.max_observation_angle_deg < 90:
             raise ValueError("max_observation_angle_deg", f"must be in (0, 90), got {self.max_observation_angle_deg}")
-        if not abs(self.clock_offset_s) < 1.0:
-            raise ValueError("clock_offset_s", f"must be within (-1, 1) s, got {self.clock_offset_s}")
         if self.time_offset_imu_periods >= 1:
             raise ValueError("time_offset_imu_periods", f"must be in [0, 1), got {self.time_offset_imu_periods}")
         check_rigid(self.T_BC, "T_BC")
@@ -250,16 +232,16 @@ class CameraSimConfig:
 class RoomConfig:
     """An axis-aligned box; landmarks lie on its walls (and optionally floor and ceiling)."""
 
-    half_size: float = 6.0  # m, square room centred on the trajectory centre (x, y)
+    half_size: float = positive(6.0, 10_000, 'm')  # m, square room centred on the trajectory centre (x, y)
     floor_z: float = -0.5  # m
     ceiling_z: float = 3.5  # m
-    wall_landmark_density: float = 8.0  # landmarks per m^2 of wall
-    floor_ceiling_landmark_density: float = 0.0  # the paper: landmarks on the walls only
-    landmark_seed: int = 0  # the map (landmarks, texture) is fixed across Monte Carlo runs (--seed)
+    wall_landmark_density: float = positive(8.0, 10_000, '1/m^2')  # landmarks per m^2 of wall
+    # the paper: landmarks on the walls only
+    floor_ceiling_landmark_density: float = bounded(0.0, 0, 10_000, unit='1/m^2')
+    # the map (landmarks, texture) is fixed across Monte Carlo runs (--seed)
+    landmark_seed: int = bounded(0, 0, 2**63 - 1)
 
     def validate(self) -> None:
-        _positive(self, "half_size", "wall_landmark_density")
-        _non_negative(self, "floor_ceiling_landmark_density")
         if not self.ceiling_z > self.floor_z:
             raise ValueError("ceiling_z", f"must be above floor_z ({self.floor_z}), got {self.ceiling_z}")
 
@@ -273,40 +255,33 @@ class RenderConfig:
     enabled: bool = False  # vio simulate --render
     # "procedural" (value noise and random shapes) or "photographic" (scikit-image's bundled photos)
     texture: Literal["procedural", "photographic"] = "procedural"
-    texel_size: float = 0.01  # m per texture pixel
+    texel_size: float = positive(0.01, 10, 'm')  # m per texture pixel
     photo_tile_size: float = 2.0  # m, photographic: each photo covers about this much wall (scaled +-25 %)
     texture_contrast: float = 1.0  # scales the texture around mid-grey
     noise_amplitude: float = 28.0  # grey levels (std) of the multi-scale noise background
     finest_noise_scale: float = 0.04  # m, the smallest octave of the noise (larger: smoother, smaller PNGs)
     shapes_per_m2: float = 14.0  # random discs, triangles, quadrilaterals of 3-40 cm
-    png_compression: int = 3  # 0-9 (cv2.IMWRITE_PNG_COMPRESSION)
+    png_compression: int = bounded(3, 0, 9)  # 0-9 (cv2.IMWRITE_PNG_COMPRESSION)
     # motion blur: each image averages blur_samples renders spread evenly over an exposure of
     # blur_exposure_s along the true motion; its timestamp is the middle of the exposure. 0: no blur
-    blur_exposure_s: float = 0.0
-    blur_samples: int = 8
+    blur_exposure_s: float = bounded(0.0, 0, 1, unit='s')
+    blur_samples: int = bounded(8, 1, 1000)
     # sensor noise in grey levels: shot noise (Poisson in the collected electrons; its std is
     # noise_shot_sigma at mid-grey 128 and scales with sqrt(intensity)) and Gaussian read noise. 0: none
-    noise_shot_sigma: float = 0.0
-    noise_read_sigma: float = 0.0
+    noise_shot_sigma: float = bounded(0.0, 0, 255)
+    noise_read_sigma: float = bounded(0.0, 0, 255)
     # vignetting: the brightness falls off as 1 - s + s cos^4(angle off the optical axis); s = vignetting
-    vignetting: float = 0.0
+    vignetting: float = bounded(0.0, 0, 1)
     # exposure changes: per-frame gain exp(a sin(2 pi t / period + phase)) (a = gain_amplitude, the phase
     # from --seed): smooth brightness changes over time, as an auto-exposure. 0: constant gain
     gain_amplitude: float = 0.0
-    gain_period_s: float = 4.0
+    gain_period_s: float = positive(4.0, 100_000, 's')
 
     def validate(self) -> None:
         if self.texture not in TEXTURES:
             raise ValueError("texture", f"must be one of {', '.join(TEXTURES)}; got {self.texture!r}")
-        _positive(self, "texel_size", "texture_contrast", "finest_noise_scale", "photo_tile_size", "gain_period_s")
-        _non_negative(self, "noise_amplitude", "shapes_per_m2", "blur_exposure_s", "noise_shot_sigma",
-                      "noise_read_sigma", "gain_amplitude")
-        if self.blur_samples < 1:
-            raise ValueError("blur_samples", f"must be >= 1, got {self.blur_samples}")
-        if not 0 <= self.vignetting <= 1:
-            raise ValueError("vignetting", f"must be in [0, 1], got {self.vignetting}")
-        if not 0 <= self.png_compression <= 9:
-            raise ValueError("png_compression", f"must be in 0..9, got {self.png_compression}")
+        _positive(self, "texture_contrast", "finest_noise_scale", "photo_tile_size")
+        _non_negative(self, "noise_amplitude", "shapes_per_m2", "gain_amplitude")
 
 
 @dataclass(frozen=True)
@@ -335,16 +310,23 @@ class SimulationConfig:
     from_recording: FromRecordingConfig = field(default_factory=FromRecordingConfig)
     start_time_ns: int = 1_600_000_000_000_000_000
 
+    def validate_sections(self, names: tuple[str, ...]) -> None:
+        """Each named section's ranges and own validate(), its errors keyed "section.key"."""
+        for name in names:
+            try:
+                section = getattr(self, name)
+                check_ranges(section)
+                if hasattr(section, "validate"):
+                    section.validate()
+            except ValueError as exc:
+                key, problem = exc.args[:2]
+                raise ValueError(f"{name}.{key}", problem) from None
+
     def validate(self) -> None:
         """Cross-section checks (each section validates itself first). What needs the scenario's
         geometry (enough landmarks in view, the trajectory inside the room) is checked by
         simulate_dataset."""
-        for name in ("trajectory", "imu", "camera", "room", "render", "from_recording"):
-            try:
-                getattr(self, name).validate()
-            except ValueError as exc:
-                key, problem = exc.args[:2]
-                raise ValueError(f"{name}.{key}", problem) from None
+        self.validate_sections(("trajectory", "imu", "camera", "room", "render", "from_recording"))
         if self.start_time_ns < 0:
             raise ValueError("start_time_ns", f"must be >= 0, got {self.start_time_ns}")
         c = self.trajectory.center

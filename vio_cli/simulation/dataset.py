@@ -192,11 +192,7 @@ def simulate_from_recording(dataset: str | Path, config: SimulationConfig, seed:
                             progress: Progress | None = None) -> SimulatedDataset:
     """Keep a real recording's IMU and ground truth; synthesise landmarks on the walls (and floor and
     ceiling) of a box around the true trajectory and the tracks along it."""
-    for name in ("trajectory", "camera", "imu", "room", "render", "from_recording"):
-        try:
-            getattr(config, name).validate()
-        except ValueError as exc:
-            raise ValueError(f"{name}.{exc.args[0]}", exc.args[1]) from None
+    config.validate_sections(("trajectory", "camera", "imu", "room", "render", "from_recording"))
     recording = open_dataset(dataset)
     imu, imu_sensor, gt = recording.imu(), recording.imu_sensor(), recording.groundtruth()
     if progress:

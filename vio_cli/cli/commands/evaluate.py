@@ -7,13 +7,14 @@ from pathlib import Path
 import click
 
 from vio_cli.cli.common import choices, config_option, console, set_option
-from vio_cli.config import load_config
+from vio_cli.config import field_range, load_config
 from vio_cli.evaluation.config import EvaluateConfig
 
 
-def _segments(value: str | None) -> list[str]:
+def _segments(value: str | None) -> dict:
+    """--segments L1,L2,... as load_config's options (its errors name --segments)."""
     if value is None:
-        return []
+        return {}
     parts = [x.strip() for x in value.split(",")]
     if any(not x for x in parts):  # "1,,2" or a trailing comma: a length left out, not a list of two
         raise click.BadParameter(f"a length is missing in {value!r}, e.g. 10,40,90", param_hint="--segments")
@@ -22,9 +23,10 @@ def _segments(value: str | None) -> list[str]:
     except ValueError:
         raise click.BadParameter(f"expected comma-separated lengths in metres, got {value!r}",
                                  param_hint="--segments") from None
-    if not lengths or any(not x > 0 for x in lengths):
-        raise click.BadParameter("lengths must be positive metres, e.g. 10,40,90", param_hint="--segments")
-    return [f"relative_error.segment_lengths_m=[{','.join(repr(x) for x in lengths)}]"]
+    problem = field_range(EvaluateConfig, "relative_error.segment_lengths_m").problem(lengths)
+    if problem is not None:
+        raise click.BadParameter(f"lengths {problem}, e.g. 10,40,90", param_hint="--segments")
+    return {"relative_error.segment_lengths_m": ("--segments", lengths)}
 
 
 @click.command("evaluate")
@@ -57,8 +59,8 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
         if len(label_list) != len(estimates) or not all(label_list):
             raise click.BadParameter(f"expected {len(estimates)} non-empty labels, got {labels!r}",
                                      param_hint="--labels")
-    extra = list(overrides) + ([f"align={align}"] if align else []) + _segments(segments)
-    options = load_config(EvaluateConfig, config_path, extra)
+    extra = list(overrides) + ([f"align={align}"] if align else [])
+    options = load_config(EvaluateConfig, config_path, extra, _segments(segments))
     run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
     for note in run.evaluation.metrics["notes"]:
         console.print(f"[yellow]note:[/] {note}")

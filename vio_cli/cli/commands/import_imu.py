@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import console
+from vio_cli.cli.common import config_number, console
+from vio_cli.imu.config import ImuConfig
 
 
 @click.command("import-imu")
@@ -16,7 +17,7 @@ from vio_cli.cli.common import console
               show_default=True,
               help="The stream to keep: the raw accelerometer (|a| about g; what preintegration needs) or the "
                    "phone's gravity-removed 'linear acceleration' (|a| about 0).")
-@click.option("--gravity", type=float, default=9.81, show_default=True,
+@click.option("--gravity", type=config_number(ImuConfig, "gravity"), default=9.81, show_default=True,
               help="Gravity [m/s^2]; rows with |a| above half of it are the with-gravity stream.")
 def command(imu_csv, out_path, keep, gravity):
     """Split IMU_CSV's rows into its two streams by |a| and write one of them.
@@ -25,11 +26,7 @@ def command(imu_csv, out_path, keep, gravity):
     order but interleaved, so that the file's timestamps go backwards (which every other command refuses).
     Each stream must be in time order by itself; the counts, rates and median |a| of both are printed.
     """
-    import math
-
     from vio_cli.pipeline.import_imu import import_imu
 
-    if not (math.isfinite(gravity) and gravity > 0):
-        raise click.BadParameter(f"must be a positive number of m/s^2, got {gravity}", param_hint="--gravity")
     result = import_imu(imu_csv, out_path, keep, gravity)
     console.print(f"vio import-imu: {result.describe()}", soft_wrap=True, highlight=False)

@@ -6,7 +6,7 @@ import click
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.solvers import solver_names
-from vio_cli.cli.common import choices, config_option, console, set_option
+from vio_cli.cli.common import choices, config_number, config_option, console, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 
@@ -23,7 +23,8 @@ from vio_cli.config import load_config
 @click.option("--solver", type=click.Choice(solver_names()), default=None,
               help="isam2 (one update per keyframe, full smoothing), batch Levenberg-Marquardt, or fixed-lag: iSAM2 "
                    "over a sliding window of --lag seconds (older keyframes marginalised). [config: solver]")
-@click.option("--lag", "lag", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
+@click.option("--lag", "lag", type=config_number(OptimizeConfig, "fixed_lag.lag_s"), default=None,
+              metavar="SECONDS",
               help="Window of --solver fixed-lag in seconds. [config: fixed_lag.lag_s]")
 @click.option("--imu-factor", "imu_factor", type=click.Choice(choices(OptimizeConfig, "imu_factor")), default=None,
               help="Our eq. 45 factor from the .npz, or GTSAM's ImuFactor from the raw samples. [config: imu_factor]")
@@ -43,11 +44,10 @@ def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, ini
     from vio_cli.pipeline.optimize import run_optimize
 
     extra = [f"{k}={v}" for k, v in (("solver", solver), ("imu_factor", imu_factor), ("init", init)) if v]
-    if lag is not None:
-        extra.append(f"fixed_lag.lag_s={lag!r}")
     if imu_only:
         extra.append("imu_only=true")
-    cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra)
+    options = {} if lag is None else {"fixed_lag.lag_s": ("--lag", lag)}
+    cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra, options)
     with ProgressBars(console) as bars:
         run = run_optimize(dataset, preintegrated, tracks, outdir, cfg, hooks=bars.hooks)
     console.print(run.describe())

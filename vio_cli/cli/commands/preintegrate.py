@@ -6,9 +6,17 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import bag_source_options, config_option, console, open_source, parse_vector3, set_option
+from vio_cli.cli.common import (
+    Number,
+    bag_source_options,
+    config_option,
+    console,
+    open_source,
+    parse_vector3,
+    set_option,
+)
 from vio_cli.cli.progress import ProgressBars
-from vio_cli.config import load_config
+from vio_cli.config import Range, load_config
 from vio_cli.imu.config import ImuConfig
 
 
@@ -31,12 +39,18 @@ def intervals_table(pre):
     return table
 
 
+# keyframe rates (Hz) and bias estimates: beyond these no IMU or vehicle is
+KEYFRAME_RATE = Range(0, 100_000, lo_open=True, unit="Hz")
+GYRO_BIAS = Range(-10, 10, unit="rad/s")
+ACC_BIAS = Range(-100, 100, unit="m/s^2")
+
+
 @click.command("preintegrate")
 @click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("--keyframes", "keyframes_path", type=click.Path(dir_okay=False), default=None,
               help="Keyframe times: a tracks.csv (its distinct timestamps) or a file of integer ns timestamps, "
                    "one per line.")
-@click.option("--rate", "rate_hz", type=float, default=None,
+@click.option("--rate", "rate_hz", type=Number(KEYFRAME_RATE), default=None,
               help="Keyframes at a fixed rate [Hz] from the first IMU sample (with --bias-from-groundtruth: "
                    "over the span covered by both IMU and ground truth).")
 @click.option("--bias-gyro", default=None, metavar="X,Y,Z", help="Gyroscope bias estimate [rad/s] (default 0,0,0).")
@@ -59,12 +73,10 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
 
     if (keyframes_path is None) == (rate_hz is None):
         raise click.UsageError("give exactly one of --keyframes or --rate")
-    if rate_hz is not None and not rate_hz > 0:
-        raise click.BadParameter(f"must be a positive number, got {rate_hz}", param_hint="--rate")
     if bias_from_groundtruth and (bias_gyro is not None or bias_acc is not None):
         raise click.UsageError("--bias-from-groundtruth cannot be combined with --bias-gyro/--bias-acc")
-    bg = parse_vector3(bias_gyro, "--bias-gyro") or (0.0, 0.0, 0.0)
-    ba = parse_vector3(bias_acc, "--bias-acc") or (0.0, 0.0, 0.0)
+    bg = parse_vector3(bias_gyro, "--bias-gyro", GYRO_BIAS) or (0.0, 0.0, 0.0)
+    ba = parse_vector3(bias_acc, "--bias-acc", ACC_BIAS) or (0.0, 0.0, 0.0)
     cfg = load_config(ImuConfig, config_path, overrides)
     schedule = KeyframeSchedule(file=None if keyframes_path is None else Path(keyframes_path), rate_hz=rate_hz)
     with ProgressBars(console) as bars:

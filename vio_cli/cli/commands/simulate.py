@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, set_option
+from vio_cli.cli.common import config_number, config_option, console, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import config_error, config_source, load_config
 from vio_cli.simulation.config import SimulationConfig
@@ -38,7 +38,8 @@ def _stage_progress(bars: ProgressBars, name: str):
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Monte Carlo realisations: OUTDIR/run_000 ... with seeds SEED, SEED+1, ...")
 @click.option("--render", is_flag=True, help="Also render grayscale PNGs of the textured room (mav0/cam0/data/).")
-@click.option("--duration", type=float, default=None, help="Cut the trajectory to at most this many seconds.")
+@click.option("--duration", type=config_number(SimulationConfig, "trajectory.max_duration_s"), default=None,
+              help="Cut the trajectory to at most this many seconds.")
 @click.option("--from", "source", type=click.Path(exists=True, file_okay=False), default=None,
               help="Keep this recording's imu0 and ground truth (after trajectory.still_start_s at rest, if "
                    "set); synthesise only landmarks and tracks along it.")
@@ -51,15 +52,12 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
     extra = list(overrides)
     if duration is not None and source is not None:
         raise click.UsageError("--duration cannot be combined with --from (the recording's IMU is kept whole)")
-    if duration is not None:
-        if not duration > 0:
-            raise click.BadParameter(f"must be positive, got {duration}", param_hint="--duration")
-        extra.append(f"trajectory.max_duration_s={duration}")
     if render:
         extra.append("render.enabled=true")
     from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
 
-    config = load_config(SimulationConfig, config_path, extra)
+    options = {} if duration is None else {"trajectory.max_duration_s": ("--duration", duration)}
+    config = load_config(SimulationConfig, config_path, extra, options)
     out = Path(out_dir)
     targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
     with ProgressBars(console) as bars:
@@ -75,6 +73,8 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
             except ValueError as exc:  # validate() style (key, problem): a value the scenario cannot use
                 if source is not None:
                     raise config_error(source, exc, prefix="--from: ") from None
+                if duration is not None and exc.args[0] == "trajectory.max_duration_s":
+                    raise config_error("--duration", exc) from None  # too short for two keyframes
                 raise config_error(config_source(config_path, extra), exc) from None
             write_dataset(ds, target, progress=progress)
             if runs > 1:

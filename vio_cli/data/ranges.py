@@ -1,0 +1,61 @@
+"""Physical ranges of numbers, one check and one wording for every place a number enters: config keys
+(vio_cli.config.bounded), command-line options (vio_cli.cli.common.Number) and the values of data files
+(sensor.yaml, CSV columns: the ranges below)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Range:
+    """The physical range of a number (a config key, a command-line option, a value in a data file):
+    [lo, hi], either end open or absent. One check and one wording for every place a number enters."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    unit: str = ""
+
+    def problem(self, value) -> str | None:
+        """None when `value` (a number, or each entry of a tuple of numbers) is finite and in range, else
+        what is wrong, e.g. "must be in (0, 1000] px, got 5000"."""
+        for x in (value if isinstance(value, (tuple, list)) else (value,)):
+            if x is None:
+                continue
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                return f"must be a finite number in {self}, got {x!r}"
+            below = self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo)
+            above = self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi)
+            if below or above:
+                return f"must be in {self}, got {x:g}"
+        return None
+
+    def __str__(self) -> str:
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        left = "(" if self.lo is None or self.lo_open else "["
+        right = ")" if self.hi is None or self.hi_open else "]"
+        return f"{left}{lo}, {hi}{right}" + (f" {self.unit}" if self.unit else "")
+
+
+# sample rates of real sensors: IMUs up to a few kHz, cameras up to a few hundred Hz
+SENSOR_RATE_HZ = Range(0, 100_000, lo_open=True, unit="Hz")
+# continuous-time noise densities and random walks of real IMUs are 1e-5 .. 1e-1 (SI units per sqrt(Hz));
+# far above, the noise swamps every signal and the covariance propagation overflows
+NOISE_DENSITY = Range(0, 100.0, lo_open=True, unit="SI units / sqrt(Hz)")
+# a camera's clock offset from the IMU's: milliseconds, at most a fraction of a second
+CLOCK_OFFSET_S = Range(-10, 10, unit="s")
+# focal lengths and principal points of real cameras, in pixels
+PIXELS = Range(-100_000, 100_000, unit="px")
+FOCAL_LENGTH_PX = Range(0, 100_000, lo_open=True, unit="px")
+# lens distortion coefficients (radial-tangential k1, k2, p1, p2; equidistant k1..k4): |k| of real lenses
+# is below 10
+DISTORTION = Range(-100, 100)
+# the largest angular rate any gyroscope measures (MEMS: 35-70 rad/s, 2000-4000 deg/s); far beyond it the
+# column is in other units (deg/s of a fast turn, mdeg/s) or corrupt
+MAX_GYRO_RAD_S = 100.0
+# the largest specific force any accelerometer of a vehicle measures (about 200 g)
+MAX_ACC_M_S2 = 2000.0
