@@ -14,6 +14,7 @@ import importlib
 import pkgutil
 import signal
 import sys
+import warnings
 
 import click
 
@@ -27,6 +28,11 @@ PIPELINE_ORDER = ["simulate", "import-imu", "calibrate", "track", "preintegrate"
 
 OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG,
                  errno.ENAMETOOLONG, errno.EISDIR, errno.ENOTDIR, errno.EEXIST}
+
+
+def one_line(message: str) -> str:
+    """An error message as one line: a newline in a path or a value is shown escaped (\\n), never split."""
+    return message.replace("  ", " ").replace("\r", "\\r").replace("\n", "\\n")
 
 
 class VioGroup(click.Group):
@@ -47,10 +53,19 @@ class VioGroup(click.Group):
 
     def invoke(self, ctx):
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                # numpy's RuntimeWarnings (overflow, invalid value) are not for users: what they signal is
+                # checked and said in one line (InputError) where it matters
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return super().invoke(ctx)
+        except click.UsageError as exc:
+            # one line, not click's usage block; the option is named in the message (exit 2)
+            cmd = ctx.invoked_subcommand or ""
+            click.echo(one_line(f"vio {cmd}: error: {exc.format_message()}".replace("vio :", "vio:")), err=True)
+            sys.exit(exc.exit_code)
         except InputError as exc:
             cmd = ctx.invoked_subcommand or ""
-            click.echo(f"vio {cmd}: error: {exc}".replace("  ", " "), err=True)
+            click.echo(one_line(f"vio {cmd}: error: {exc}"), err=True)
             sys.exit(exc.exit_code)
         except OSError as exc:
             # a full disk, a read-only or unwritable folder, a name too long: one line naming the path
@@ -59,7 +74,7 @@ class VioGroup(click.Group):
                 raise
             cmd = ctx.invoked_subcommand or ""
             where = f"{exc.filename}: " if exc.filename else ""
-            click.echo(f"vio {cmd}: error: {where}{exc.strerror or exc}".replace("\n", " "), err=True)
+            click.echo(one_line(f"vio {cmd}: error: {where}{exc.strerror or exc}"), err=True)
             sys.exit(2)
 
 
@@ -84,8 +99,8 @@ def main() -> None:
         cli.main(prog_name="vio", standalone_mode=False)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
-    except click.ClickException as exc:  # usage errors: click's message, exit 2
-        exc.show()
+    except click.ClickException as exc:  # usage errors of `vio` itself: one line, exit 2
+        click.echo(one_line(f"vio: error: {exc.format_message()}"), err=True)
         sys.exit(exc.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort):
         _interrupted()
