@@ -380,7 +380,7 @@ def test_malformed_imu_sensor_yaml(tmp_path):
     path.write_text(good.replace("2.0000e-3", "two"))
     assert _error(read_imu_sensor, ds).problem == "key 'accelerometer_noise_density' is not a number: 'two'"
     path.write_text(good.replace("rate_hz: 200", "rate_hz: -200"))
-    assert "key 'rate_hz' must be a positive" in _error(read_imu_sensor, ds).problem
+    assert "key 'rate_hz' must be in (0, 100000] Hz" in _error(read_imu_sensor, ds).problem
     # YAML syntax error: the line number is the file's, despite the %YAML directive on line 1
     path.write_text(good.replace("gyroscope_random_walk: 1.9393e-05", "gyroscope_random_walk: [1.9393e-05,\nfoo: : x"))
     err = _error(read_imu_sensor, ds)
@@ -413,7 +413,7 @@ def test_malformed_camera_sensor_yaml(tmp_path, euroc_v1_01_static):
     path.write_text(good.replace("camera_model: pinhole", "camera_model: omni"))
     assert "camera_model 'omni' is not supported" in _error(read_camera_sensor, tmp_path).problem
     path.write_text(good.replace("[458.654, 457.296,", "[-458.654, 457.296,"))
-    assert "fu, fv > 0" in _error(read_camera_sensor, tmp_path).problem
+    assert "fu, fv in (0, 100000] px" in _error(read_camera_sensor, tmp_path).problem
 
 
 def test_camera_frames_strict_validation(tmp_path):

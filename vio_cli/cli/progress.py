@@ -6,12 +6,17 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.text import Text
 
+from vio_cli.io.errors import collect_input_warnings
 from vio_cli.pipeline.hooks import Hooks
 
 
 class ProgressBars:
     """One bar per task, started at the task's first report (so that input errors found while loading
-    print as one line, without a bar). Use as a context manager; `hooks` goes to the library."""
+    print as one line, without a bar). Use as a context manager; `hooks` goes to the library.
+
+    Warnings (the stage's hooks.warn and the readers' InputWarnings) are collected and printed once each,
+    `warning: FILE: problem`, when the work is done, before the command's summary; after an error only
+    the error's one line is printed."""
 
     def __init__(self, console: Console):
         self.console = console
@@ -30,8 +35,8 @@ class ProgressBars:
         self.bars.update(self.tasks[task], completed=done, total=total, info=info)
 
     def warn(self, message: str) -> None:
-        self.warnings.append(message)
-        self.console.print(Text.assemble(("warning: ", "yellow"), message), soft_wrap=True)
+        if message not in self.warnings:
+            self.warnings.append(message)
 
     def stop(self, keep: bool = True) -> None:
         """Stop the bars, leaving them on the screen (keep) or removing them."""
@@ -42,7 +47,16 @@ class ProgressBars:
             self.tasks = {}
 
     def __enter__(self) -> "ProgressBars":
+        self._collector = collect_input_warnings(pass_on=False)
+        self._input_warnings = self._collector.__enter__()
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.stop(keep=exc_type is None)  # an error is one line, without a half-done bar above it
+        self._collector.__exit__(exc_type, exc, tb)
+        if exc_type is None:
+            for message in self._input_warnings:
+                self.warn(message)
+            for message in self.warnings:
+                self.console.print(Text.assemble(("warning: ", "yellow"), message.replace("\n", "\\n")),
+                                   soft_wrap=True, highlight=False)

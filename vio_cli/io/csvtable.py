@@ -51,6 +51,22 @@ def _diagnose(path: Path, lines: list[str], numbers: list[int], ncols: int, deli
     raise InputError(path, "could not be parsed as numeric CSV")
 
 
+def _refuse_cut_last_line(path: Path, text: str, lines: list[str], last_number: int, delimiter: str | None) -> None:
+    """A file whose last line has no newline and ends in a number shorter than every value of its column in
+    the lines before was cut in the middle of that number (an interrupted copy or download): it parses,
+    but the value is wrong. Refuse it rather than read a truncated measurement."""
+    if text.endswith("\n") or len(lines) < 3:
+        return
+    def last_field(s: str) -> str:
+        return (s.split(delimiter) if delimiter else s.split())[-1].strip()
+    before = [len(last_field(s)) for s in lines[-51:-1]]
+    cut = last_field(lines[-1])
+    if len(cut) < min(before):
+        raise InputError(path, f"the last line is cut off: no newline at its end and its last value {cut!r} is "
+                               f"shorter than any in the lines before (an interrupted copy or download?)",
+                         line=last_number)
+
+
 def read_numeric_table(path: str | Path, ncols: int, *, delimiter: str | None = ",", comment: str = "#",
                        int_first: bool = True, increasing_first: bool = True,
                        allow_empty: bool = False, header_prefix: str | None = None):
@@ -86,6 +102,7 @@ def read_numeric_table(path: str | Path, ncols: int, *, delimiter: str | None = 
     except ValueError:
         _diagnose(path, lines, numbers, ncols, delimiter, int_first)
         raise  # unreachable: _diagnose always raises
+    _refuse_cut_last_line(path, text, lines, numbers[-1] if numbers else 0, delimiter)
     rest = table[:, 1:]
     numbers = np.asarray(numbers)
     bad = ~np.isfinite(table).all(axis=1)

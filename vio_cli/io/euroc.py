@@ -19,12 +19,23 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.data import CameraFrames, CameraSensor, GroundTruth, ImuSamples, ImuSensor
+from vio_cli.data.ranges import (
+    CLOCK_OFFSET_S,
+    DISTORTION,
+    FOCAL_LENGTH_PX,
+    MAX_ACC_M_S2,
+    MAX_GYRO_RAD_S,
+    NOISE_DENSITY,
+    PIXELS,
+    SENSOR_RATE_HZ,
+    Range,
+)
 from vio_cli.data.sensors import DISTORTION_MODELS
 from vio_cli.geometry.rigid import rigid_transform_problem
 from vio_cli.io.atomic import atomic_output, atomic_write_text
 from vio_cli.io.csvtable import checked_unit_quaternions, read_numeric_table
-from vio_cli.io.errors import InputError
-from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
+from vio_cli.io.errors import InputError, collect_input_warnings, warn_input
+from vio_cli.io.textfile import parse_yaml_mapping, read_input_text, yaml_number
 
 IMU_HEADER = ("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
               "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]")
@@ -132,13 +143,31 @@ class EurocDataset:
         return paths[part]
 
     def _read(self, key, read):
-        """read() the first time `key` is asked for, the same object after that."""
+        """read() the first time `key` is asked for, the same object after that; the warnings about the part
+        (InputWarning) are raised again at every access, so that each stage's collector sees them."""
         if key not in self._parts:
-            self._parts[key] = read()
-        return self._parts[key]
+            with collect_input_warnings() as found:
+                part = read()
+            self._parts[key] = (part, found)
+            return part
+        part, found = self._parts[key]
+        for message in found:
+            warn_input(None, message)
+        return part
 
     def imu(self) -> ImuSamples:
-        return self._read("imu", lambda: read_imu_csv(self.layout.imu_csv))
+        def read() -> ImuSamples:
+            imu = read_imu_csv(self.layout.imu_csv)
+            if self.layout.imu_sensor.is_file():
+                try:
+                    sensor = self.imu_sensor()
+                except InputError:
+                    pass  # said by whoever reads the calibration
+                else:
+                    check_declared_rate(imu, sensor.rate_hz, self.layout.imu_sensor, self.layout.imu_csv)
+            return imu
+
+        return self._read("imu", read)
 
     def imu_sensor(self) -> ImuSensor:
         return self._read("imu_sensor", lambda: read_imu_sensor_yaml(self.layout.imu_sensor))
@@ -179,17 +208,36 @@ def load_sensor_yaml(path: str | Path) -> dict:
     return doc
 
 
-def _number(doc: dict, key: str, path: Path, positive: bool = True) -> float:
+def _number(doc: dict, key: str, path: Path, rng: Range) -> float:
+    """doc[key], a YAML number (not true/false, not a quoted string) inside its physical range `rng`."""
     if key not in doc:
         raise InputError(path, f"missing key '{key}'")
-    try:
-        x = float(doc[key])
-    except (TypeError, ValueError):
-        raise InputError(path, f"key '{key}' is not a number: {doc[key]!r}") from None
-    if not np.isfinite(x) or (positive and x <= 0):
-        raise InputError(path, f"key '{key}' must be a {'positive ' if positive else ''}finite number, "
-                               f"got {doc[key]!r}")
+    x = yaml_number(doc[key])
+    if x is None:
+        raise InputError(path, f"key '{key}' is not a number: {doc[key]!r}")
+    problem = rng.problem(x)
+    if problem is not None:
+        raise InputError(path, f"key '{key}' {problem}")
     return x
+
+
+def _numbers(doc: dict, key: str, path: Path, rng: Range, what: str) -> tuple[float, ...]:
+    """doc[key], a YAML list of numbers (not strings, not true/false), each inside `rng`."""
+    values = doc[key]
+    if values is None:
+        values = []
+    if not isinstance(values, (list, tuple)):
+        raise InputError(path, f"key '{key}' must be a list of {what}, got {values!r}")
+    out = []
+    for i, v in enumerate(values):
+        x = yaml_number(v)
+        if x is None:
+            raise InputError(path, f"key '{key}' must be a list of {what}; entry {i + 1} is {v!r}")
+        problem = rng.problem(x)
+        if problem is not None:
+            raise InputError(path, f"key '{key}' entry {i + 1} {problem}")
+        out.append(x)
+    return tuple(out)
 
 
 def _matrix4(doc: dict, key: str, path: Path) -> np.ndarray:
@@ -211,11 +259,11 @@ def read_imu_sensor_yaml(path: str | Path) -> ImuSensor:
     path = Path(path)
     doc = load_sensor_yaml(path)
     return ImuSensor(
-        rate_hz=_number(doc, "rate_hz", path),
-        gyro_noise_density=_number(doc, "gyroscope_noise_density", path),
-        gyro_random_walk=_number(doc, "gyroscope_random_walk", path),
-        acc_noise_density=_number(doc, "accelerometer_noise_density", path),
-        acc_random_walk=_number(doc, "accelerometer_random_walk", path),
+        rate_hz=_number(doc, "rate_hz", path, SENSOR_RATE_HZ),
+        gyro_noise_density=_number(doc, "gyroscope_noise_density", path, NOISE_DENSITY),
+        gyro_random_walk=_number(doc, "gyroscope_random_walk", path, NOISE_DENSITY),
+        acc_noise_density=_number(doc, "accelerometer_noise_density", path, NOISE_DENSITY),
+        acc_random_walk=_number(doc, "accelerometer_random_walk", path, NOISE_DENSITY),
         T_BS=_matrix4(doc, "T_BS", path) if "T_BS" in doc else np.eye(4),
     )
 
@@ -230,7 +278,50 @@ def read_imu_csv(path: str | Path) -> ImuSamples:
             # a file interleaving two time-ordered streams (phone apps) steps back again and again
             hint = f" ({len(back)} steps back: two interleaved streams? `vio import-imu` splits them)"
         raise InputError(path, f"timestamp {t[k]} is not after the previous one ({t[k - 1]}){hint}", line=int(lines[k]))
+    if len(t) < 2:
+        raise InputError(path, f"{len(t)} IMU sample: at least 2 are needed (an IMU runs at 100-1000 Hz)")
+    check_sample_times(t, lines, Path(path), "IMU")
+    for name, first, limit, unit in (("gyro", 0, MAX_GYRO_RAD_S, "rad/s"), ("accelerometer", 3, MAX_ACC_M_S2, "m/s^2")):
+        over = np.abs(rest[:, first:first + 3]) > limit
+        if over.any():
+            k, c = np.argwhere(over)[0]
+            raise InputError(path, f"{name} value {rest[k, first + c]:g} {unit} (column {first + c + 2}) is beyond "
+                                   f"any sensor's range ({limit:g} {unit}): other units or corrupt", line=int(lines[k]))
     return ImuSamples(t_ns=t, gyro=np.ascontiguousarray(rest[:, 0:3]), acc=np.ascontiguousarray(rest[:, 3:6]))
+
+
+def check_sample_times(t: np.ndarray, lines, path: Path, what: str, gap_warning_s: float = 1.0) -> None:
+    """A sensor's increasing int64 nanosecond timestamps: refuse a median step below 10 us (timestamps in
+    microseconds or milliseconds: no IMU or camera samples at 100 kHz); warn about gaps of over
+    `gap_warning_s` and about negative or zero-based timestamps (a relative clock other sensors may not share)."""
+    if len(t) < 2:
+        return
+    dt = np.diff(t)
+    median = float(np.median(dt))
+    if 1e9 / median > SENSOR_RATE_HZ.hi:
+        raise InputError(path, f"the timestamps step by a median of {median:g}, {1e9 / median:.3g} {what} samples "
+                               f"per second if nanoseconds: are they microseconds or milliseconds? (EuRoC: "
+                               f"integer nanoseconds)")
+    gaps = np.flatnonzero(dt > gap_warning_s * 1e9)
+    if len(gaps):
+        k = int(np.argmax(dt))
+        warn_input(path, f"{len(gaps)} gap{'s' if len(gaps) > 1 else ''} of over {gap_warning_s:g} s in the {what} "
+                         f"samples, the longest {dt[k] * 1e-9:.3g} s (before this line)", line=int(lines[k + 1]))
+    if t[0] < 0:
+        warn_input(path, f"negative timestamps (the first is {t[0]} ns)", line=int(lines[0]))
+    elif t[0] < 1e9:
+        warn_input(path, f"the timestamps start at {t[0] * 1e-9:.3g} s: a relative clock? (every sensor of the "
+                         f"dataset must share it)", line=int(lines[0]))
+
+
+def check_declared_rate(imu: ImuSamples, declared_hz: float, sensor_path: Path, data_path: Path) -> None:
+    """Warn when a sensor.yaml's rate_hz disagrees with the data's (median sample period) by over 20 %."""
+    if len(imu) < 3:
+        return
+    measured = 1e9 / float(np.median(np.diff(imu.t_ns)))
+    if abs(measured - declared_hz) > 0.2 * declared_hz:
+        warn_input(sensor_path, f"rate_hz {declared_hz:g} disagrees with {data_path.name}'s {measured:.4g} Hz "
+                                f"(median sample period); the data's timestamps are what is used")
 
 
 def read_camera_sensor_yaml(path: str | Path) -> CameraSensor:
@@ -239,38 +330,33 @@ def read_camera_sensor_yaml(path: str | Path) -> CameraSensor:
     model = str(doc.get("camera_model", "pinhole"))
     if model != "pinhole":
         raise InputError(path, f"camera_model '{model}' is not supported (only 'pinhole')")
-    try:
-        intr = tuple(float(x) for x in doc["intrinsics"])
-    except KeyError:
-        raise InputError(path, "missing key 'intrinsics'") from None
-    except (TypeError, ValueError):
-        raise InputError(path, "key 'intrinsics' must be a list of 4 numbers [fu, fv, cu, cv]") from None
-    if len(intr) != 4 or not all(np.isfinite(intr)) or intr[0] <= 0 or intr[1] <= 0:
-        raise InputError(path, "key 'intrinsics' must be 4 finite numbers [fu, fv, cu, cv] with fu, fv > 0")
-    try:
-        res = tuple(int(x) for x in doc["resolution"])
-    except KeyError:
-        raise InputError(path, "missing key 'resolution'") from None
-    except (TypeError, ValueError):
-        raise InputError(path, "key 'resolution' must be [width, height]") from None
-    if len(res) != 2 or min(res) <= 0:
-        raise InputError(path, "key 'resolution' must be [width, height], positive")
+    if "intrinsics" not in doc:
+        raise InputError(path, "missing key 'intrinsics'")
+    intr = _numbers(doc, "intrinsics", path, PIXELS, "4 numbers [fu, fv, cu, cv]")
+    if len(intr) != 4 or FOCAL_LENGTH_PX.problem(intr[:2]) is not None:
+        raise InputError(path, f"key 'intrinsics' must be 4 finite numbers [fu, fv, cu, cv] with fu, fv in "
+                               f"{FOCAL_LENGTH_PX}")
+    if "resolution" not in doc:
+        raise InputError(path, "missing key 'resolution'")
+    res = doc["resolution"]
+    if (not isinstance(res, (list, tuple)) or len(res) != 2
+            or not all(isinstance(x, int) and not isinstance(x, bool) and 0 < x <= 100_000 for x in res)):
+        raise InputError(path, f"key 'resolution' must be [width, height], whole pixels in [1, 100000], got {res!r}")
+    res = (int(res[0]), int(res[1]))
     spelled = str(doc.get("distortion_model", "none"))
     if spelled not in _DISTORTIONS:
         raise InputError(path, f"key 'distortion_model': unknown model '{spelled}' "
                                f"(radial-tangential, equidistant or none)")
     dmodel, n_coeffs = _DISTORTIONS[spelled]
-    coeffs = doc.get("distortion_coefficients", [])
-    try:
-        coeffs = tuple(float(x) for x in (coeffs or []))
-    except (TypeError, ValueError):
-        raise InputError(path, "key 'distortion_coefficients' must be a list of numbers") from None
+    coeffs = (_numbers(doc, "distortion_coefficients", path, DISTORTION, "numbers")
+              if "distortion_coefficients" in doc else ())
     if len(coeffs) != n_coeffs:
         raise InputError(path, f"key 'distortion_coefficients': {dmodel} needs {n_coeffs} values, got {len(coeffs)}")
     return CameraSensor(resolution=res, intrinsics=intr, distortion_model=dmodel,  # type: ignore[arg-type]
                         distortion_coefficients=coeffs, T_BS=_matrix4(doc, "T_BS", path),
-                        rate_hz=_number(doc, "rate_hz", path) if "rate_hz" in doc else 20.0, camera_model=model,
-                        time_offset_s=_number(doc, "time_offset_s", path, positive=False)
+                        rate_hz=_number(doc, "rate_hz", path, SENSOR_RATE_HZ) if "rate_hz" in doc else 20.0,
+                        camera_model=model,
+                        time_offset_s=_number(doc, "time_offset_s", path, CLOCK_OFFSET_S)
                         if "time_offset_s" in doc else 0.0)
 
 
@@ -278,7 +364,7 @@ def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
     """A camera's data.csv (timestamp, file name in `images`)."""
     path = Path(path)
     text = read_input_text(path)
-    t, names = [], []
+    t, names, lines = [], [], []
     for n, raw in enumerate(text.splitlines(), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
@@ -293,8 +379,16 @@ def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
         if t[-1] <= (t[-2] if len(t) > 1 else -1):
             raise InputError(path, f"timestamp {t[-1]} is not after the previous one ({t[-2]})", line=n)
         names.append(fields[1])
+        lines.append(n)
     if not t:
         raise InputError(path, "no data rows")
+    check_sample_times(np.asarray(t, dtype=np.int64), lines, path, "camera")
+    mismatched = [k for k, name in enumerate(names)
+                  if Path(name).stem.isdigit() and int(Path(name).stem) != t[k]]
+    if mismatched:
+        k = mismatched[0]
+        warn_input(path, f"{len(mismatched)} image file names do not match their timestamps (here {names[k]!r} at "
+                         f"{t[k]}): the listing's timestamps are what is used", line=lines[k])
     return CameraFrames(t_ns=np.asarray(t, dtype=np.int64), filenames=tuple(names), folder=Path(images), source=path)
 
 

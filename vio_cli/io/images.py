@@ -12,7 +12,7 @@ import numpy as np
 
 from vio_cli.data import CameraFrames, Frame
 from vio_cli.io.atomic import atomic_output
-from vio_cli.io.errors import InputError
+from vio_cli.io.errors import InputError, warn_input
 
 Warn = Callable[[str], None]
 
@@ -101,7 +101,10 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
     if frames.images is not None:
         yield from _iter_stream(frames, width, height, on_bad_image, warn)
         return
-    for t, path in zip(frames.t_ns, frames.paths):
+    black: list[Path] = []
+    for k, (t, path) in enumerate(zip(frames.t_ns, frames.paths)):
+        if k == 0:
+            check_image_format(path)
         t0 = time.perf_counter()
         image = decode_image(path)
         decode_ms = (time.perf_counter() - t0) * 1e3
@@ -115,7 +118,28 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
         if image.shape != (height, width):
             raise InputError(path, f"image is {image.shape[1]}x{image.shape[0]} but cam0/sensor.yaml says "
                                    f"{width}x{height}")
+        if not image.any():
+            black.append(path)
         yield Frame(t_ns=int(t), image=image, decode_ms=decode_ms)
+    if black:
+        warn_input(black[0], f"{len(black)} of {len(frames)} images are all black (no feature can be tracked "
+                             f"there): a covered lens or an exposure failure?")
+
+
+def check_image_format(path: Path) -> None:
+    """Warn when a camera's image is not 8-bit grayscale (colour, 16-bit): it is tracked as 8-bit gray."""
+    raw = np.fromfile(path, dtype=np.uint8) if path.is_file() else np.zeros(0, np.uint8)
+    image = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED) if raw.size else None
+    if image is None:
+        return  # said when decoded
+    problems = []
+    if image.ndim == 3 and image.shape[2] > 1:
+        problems.append(f"a colour image ({image.shape[2]} channels)")
+    if image.dtype != np.uint8:
+        problems.append(f"{8 * image.dtype.itemsize}-bit")
+    if problems:
+        warn_input(path, f"{' and '.join(problems)}: tracked as 8-bit grayscale, as the first image (the "
+                         f"front end expects a monochrome 8-bit camera)")
 
 
 def _iter_stream(frames: FrameList, width: int, height: int, on_bad_image: str, warn: Warn | None) -> Iterator[Frame]:

@@ -2,11 +2,30 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
 
-from vio_cli.io.errors import InputError
+from vio_cli.io.errors import InputError, warn_input
+
+
+class _DuplicateKeyLoader(yaml.SafeLoader):
+    """SafeLoader that records the keys a mapping repeats (PyYAML silently keeps the last one)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            try:
+                key = self.construct_object(key_node, deep=True)
+                hash(key)
+            except (TypeError, yaml.YAMLError):
+                continue
+            if key in seen:
+                self.duplicates.append((key, seen[key], key_node.start_mark.line + 1))
+            else:
+                seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
 
 
 def read_input_text(path: str | Path, what: str = "file", error: type[InputError] = InputError) -> str:
@@ -21,14 +40,36 @@ def read_input_text(path: str | Path, what: str = "file", error: type[InputError
 
 def parse_yaml_mapping(text: str, path: str | Path, error: type[InputError] = InputError) -> dict:
     """A YAML document that must be a mapping (an empty document is an empty mapping)."""
+    loader = _DuplicateKeyLoader(text)
+    loader.duplicates = []
     try:
-        doc = yaml.safe_load(text)
+        doc = loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise error(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
                     line=None if mark is None else mark.line + 1) from None
+    finally:
+        loader.dispose()
+    for key, first, again in loader.duplicates:
+        warn_input(path, f"key '{key}' appears twice (lines {first} and {again}); the last one is used", line=again)
     if doc is None:
         return {}
     if not isinstance(doc, dict):
         raise error(path, "expected a YAML mapping")
     return doc
+
+
+# PyYAML implements YAML 1.1, whose floats need a dot: an unquoted 2e-4 or 1E5 loads as a string
+_YAML11_MISSED_FLOAT = re.compile(r"[-+]?[0-9]+[eE][-+]?[0-9]+")
+
+
+def yaml_number(value) -> float | None:
+    """`value` as loaded from YAML when it is a number (an int or float, or an unquoted exponent literal
+    like 2e-4 that PyYAML leaves a string), else None: true/false, quoted strings, lists, null are not."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str) and _YAML11_MISSED_FLOAT.fullmatch(value.strip()):
+        return float(value)
+    return None

@@ -25,7 +25,16 @@ TRACKS_HEADER = "timestamp_ns,feature_id,u,v"
 TRACKS_HEADER_CAMERAS = "timestamp_ns,camera_id,feature_id,u,v"
 
 
+# ids are read as float64 columns: integers above 2^53 lose digits (two features would share an id)
+MAX_ID = 2 ** 53
+
+
 def _non_negative_integers(x: np.ndarray, name: str, path: Path, lines: np.ndarray) -> np.ndarray:
+    big = x >= MAX_ID
+    if big.any():
+        k = int(np.argmax(big))
+        raise InputError(path, f"{name} {x[k]:g} is beyond {MAX_ID} (2^53, the largest id read exactly)",
+                         line=int(lines[k]))
     bad = (x != np.round(x)) | (x < 0)
     if bad.any():
         k = int(np.argmax(bad))

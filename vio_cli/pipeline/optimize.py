@@ -24,7 +24,7 @@ from vio_cli.data import OptimizeResult
 from vio_cli.imu.noise import ImuNoise
 from vio_cli.io.atomic import check_output_dir, dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
-from vio_cli.io.errors import InputError
+from vio_cli.io.errors import InputError, collect_input_warnings
 from vio_cli.io.optimize_outputs import OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE, write_optimize_outputs
 from vio_cli.io.preintegrated import load_preintegrated
 from vio_cli.io.provenance import sha256_file, versions
@@ -51,6 +51,7 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
             raise InputError(tracks, f"{where}: no vision factor, the estimate would be IMU-only "
                                      f"(--imu-only for that)")
     camera = ds.camera_sensor()
+    check_tracks_in_image(trk, camera, tracks)
     inputs = {"preintegrated": Path(preintegrated), "tracks": Path(tracks), "cam0_sensor": ds.file("camera_sensor")}
     imu = None
     if cfg.imu_factor == "gtsam" or cfg.init == "static":
@@ -73,8 +74,23 @@ def load_problem(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     return problem, inputs
 
 
+def check_tracks_in_image(trk, camera, path: str | Path) -> None:
+    """Warn about observations more than an image size outside cam0's image: not pixels of this camera
+    (another resolution's or normalised coordinates?). Undistorted fisheye pixels may leave the image, by
+    less (tan of the off-axis angle)."""
+    from vio_cli.io.errors import warn_input
+
+    w, h = camera.resolution
+    u, v = trk.uv[:, 0], trk.uv[:, 1]
+    far = (u < -w) | (u > 2 * w) | (v < -h) | (v > 2 * h)
+    if far.any():
+        k = int(np.argmax(far))
+        warn_input(path, f"{int(far.sum())} of {len(trk)} observations lie more than an image size outside cam0's "
+                         f"{w}x{h} image (the first at u = {u[k]:.6g}, v = {v[k]:.6g}): pixels of another camera?")
+
+
 def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, inputs: dict[str, Path],
-             res: OptimizeResult) -> dict:
+             res: OptimizeResult, warnings: list[str] = ()) -> dict:
     """The contents of run.yaml: the config, versions, checksums of the inputs, the first state, counts."""
     init = problem.initial
     initial_state = {"source": init.source, "t_ns": init.t_ns, "start_keyframe": init.start_keyframe,
@@ -105,6 +121,7 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
                                          "belonging to trajectory_newest.tum; tangent [rot, trans], body frame",
                        "covariance_smoothed.csv": "final smoothed marginals, belonging to trajectory.tum"},
         "median_update_ms": float(np.median(res.timing_update_ms)),
+        "warnings": list(warnings),  # suspicious inputs (vio_cli.io.errors.InputWarning), one line each
     }
 
 
@@ -132,7 +149,14 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     check_output_dir(out_dir)  # fail before the optimisation, not after it
     refuse_writing_over_inputs([Path(out_dir) / name for name in (*OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE)],
                                [preintegrated, tracks, *dataset_files(open_dataset(dataset))])
-    problem, inputs = load_problem(dataset, preintegrated, tracks, cfg, hooks)
+    with collect_input_warnings() as warnings:
+        problem, inputs = load_problem(dataset, preintegrated, tracks, cfg, hooks)
+        ds = open_dataset(dataset)
+        if ds.file("imu").exists():
+            try:
+                ds.imu()  # what the estimate rests on: its warnings (gaps, a wrong declared rate) go into run.yaml
+            except InputError:
+                pass  # the preintegration read it: the .npz is what is used here
     started = None
 
     def progress(i: int, n: int) -> None:
@@ -145,6 +169,6 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     if not cfg.imu_only and res.stats.get("smart_factors", 0) == 0:
         raise InputError(tracks, "no track made a vision factor (too little parallax or too short): the estimate "
                                  "would be IMU-only (--imu-only for that)")
-    info = run_info(dataset, cfg, problem, inputs, res)
+    info = run_info(dataset, cfg, problem, inputs, res, warnings)
     write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance)
     return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor)

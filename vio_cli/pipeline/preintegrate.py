@@ -34,21 +34,36 @@ class KeyframeSchedule:
         if (self.file is None) == (self.rate_hz is None):
             raise ValueError("give exactly one of a keyframe file or a rate")
 
-    def times(self, imu, groundtruth=None) -> tuple[np.ndarray, str]:
+    def times(self, imu, groundtruth=None, imu_file: str | Path | None = None) -> tuple[np.ndarray, str]:
         """The keyframe times and where they came from (for messages). At a rate, the keyframes
-        cover the IMU span (and the ground truth's, when given)."""
+        cover the IMU span (and the ground truth's, when given). A problem of the IMU data (too short, a gap
+        longer than a keyframe interval) names `imu_file`, not the rate."""
         if self.file is not None:
             return read_keyframe_times(self.file), str(self.file)
         source = f"--rate {self.rate_hz:g}"
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise InputError(source, "the rate must be a positive number")
-        if len(imu) > 1 and self.rate_hz > imu.rate_hz:
-            raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({imu.rate_hz:.0f} Hz): keyframe "
-                                     f"intervals would hold no IMU sample")
+        imu_source = imu_file if imu_file is not None else "the IMU"
+        if len(imu) > 2:
+            dt = np.diff(imu.t_ns)
+            median_hz = 1e9 / float(np.median(dt))
+            if self.rate_hz > median_hz:
+                raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({median_hz:.0f} Hz): keyframe "
+                                         f"intervals would hold no IMU sample")
+            k = int(np.argmax(dt))
+            if dt[k] * 1e-9 > 1.0 / self.rate_hz:
+                raise InputError(imu_source, f"a gap of {dt[k] * 1e-9:.4g} s between samples {k + 1} and {k + 2} (at "
+                                             f"{int(imu.t_ns[k])} ns) is longer than the keyframe interval of {source} "
+                                             f"({1.0 / self.rate_hz:.4g} s): intervals inside it would hold no sample")
         span = (None, None) if groundtruth is None else (groundtruth.t_ns[0], groundtruth.t_ns[-1])
         times = keyframe_times_at_rate(imu, self.rate_hz, *span)
         if len(times) < 2:
-            raise InputError(source, f"{self.rate_hz:g} Hz gives fewer than 2 keyframes over the IMU span")
+            if groundtruth is None:
+                what = f"spans {(int(imu.t_ns[-1]) - int(imu.t_ns[0])) * 1e-9:.4g} s ({len(imu)} samples)"
+            else:
+                overlap = (min(int(imu.t_ns[-1]), int(span[1])) - max(int(imu.t_ns[0]), int(span[0]))) * 1e-9
+                what = f"and the ground truth overlap for {max(overlap, 0.0):.4g} s"
+            raise InputError(imu_source, f"the IMU {what}: fewer than 2 keyframes at {source}")
         return times, source
 
 
@@ -86,7 +101,7 @@ def run_preintegrate(dataset: str | Path, out_path: str | Path, config: ImuConfi
     noise = config.resolve(ds.imu_sensor())
     imu = ds.imu()
     gt = ds.groundtruth() if bias_from_groundtruth else None
-    times, source = keyframes.times(imu, gt)
+    times, source = keyframes.times(imu, gt, ds.file("imu"))
     t_i, t_j = consecutive_intervals(times)
     if bias_from_groundtruth:
         bias_gyro, bias_acc = groundtruth_biases(ds, t_i)

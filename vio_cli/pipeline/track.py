@@ -17,7 +17,7 @@ from vio_cli.frontend.tracker import FrameReport, TrackingResult, debias_gyro, t
 from vio_cli.geometry.camera import CameraModel
 from vio_cli.io.atomic import dataset_files, refuse_writing_over_inputs
 from vio_cli.io.dataset import open_dataset
-from vio_cli.io.errors import InputError
+from vio_cli.io.errors import InputError, collect_input_warnings, warn_input
 from vio_cli.io.frontend_stats import stats_path_beside, write_frontend_stats
 from vio_cli.io.images import iter_frames, list_frames, write_image
 from vio_cli.io.tracks import write_tracks
@@ -36,6 +36,7 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
     imu = dataset.imu()
     policy = config.image.on_bad_image
     frame_list = list_frames(dataset.camera_frames(), config.image.stride, policy, warn)
+    check_frames_within_imu(frame_list.t_ns, imu, frame_list.data_csv, dataset.file("imu"), config.tracking.use_gyro)
     if on_start is not None:
         on_start(len(frame_list))
     groundtruth = None
@@ -50,6 +51,22 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
                             frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames, on_frame=on_frame,
                             warn=warn)
     return dataclasses.replace(result, gyro_bias=bias)
+
+
+def check_frames_within_imu(frame_t_ns: np.ndarray, imu, frames_file: Path, imu_file: Path, use_gyro: bool) -> None:
+    """Frames outside the IMU's time span are tracked without the gyro's prediction. None inside: refused
+    (the camera and the IMU do not share a clock: another unit, an offset); some outside: a warning."""
+    t0, t1 = int(imu.t_ns[0]), int(imu.t_ns[-1])
+    outside = (frame_t_ns < t0) | (frame_t_ns > t1)
+    if not outside.any():
+        return
+    span = (f"the IMU's time span ({imu_file}: {t0 * 1e-9:.3f} to {t1 * 1e-9:.3f} s; frames "
+            f"{int(frame_t_ns[0]) * 1e-9:.3f} to {int(frame_t_ns[-1]) * 1e-9:.3f} s)")
+    if outside.all() and use_gyro:
+        raise InputError(frames_file, f"no frame lies within {span}: do the camera and the IMU share a clock? "
+                                      f"(tracking.use_gyro=false tracks without the IMU)")
+    warn_input(frames_file, f"{int(outside.sum())} of {len(frame_t_ns)} frames lie outside {span}; they are "
+                            f"tracked without the gyro")
 
 
 @dataclass(frozen=True)
@@ -103,7 +120,9 @@ def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig,
         if drawer is not None:
             write_image(Path(debug_dir) / f"{report.t_ns}.png", drawer.draw(report, config.image.downscale))
 
-    result = track_dataset(dataset, config, on_frame=on_frame, warn=warn, on_start=on_start)
+    with collect_input_warnings() as found:  # the readers' warnings about the inputs, counted with the rest
+        result = track_dataset(dataset, config, on_frame=on_frame, warn=warn, on_start=on_start)
+    warnings += [w for w in found if w not in warnings]
     if len(result.tracks) == 0:
         raise InputError(dataset, "no feature track spans two keyframes (too few frames or no texture?)")
     stats_path = stats_path_beside(out_path)

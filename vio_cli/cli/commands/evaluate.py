@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from vio_cli.cli.common import choices, config_option, console, set_option
+from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import field_range, load_config
 from vio_cli.evaluation.config import EvaluateConfig
 
@@ -61,7 +62,8 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
                                      param_hint="--labels")
     extra = list(overrides) + ([f"align={align}"] if align else [])
     options = load_config(EvaluateConfig, config_path, extra, _segments(segments))
-    run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
+    with ProgressBars(console):  # the warnings about the inputs, printed before the summary
+        run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
     for note in run.evaluation.metrics["notes"]:
         console.print(f"[yellow]note:[/] {note}")
     for table in metrics_tables(run.evaluation.metrics):

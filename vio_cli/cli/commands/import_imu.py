@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 
 from vio_cli.cli.common import config_number, console
+from vio_cli.cli.progress import ProgressBars
 from vio_cli.imu.config import ImuConfig
 
 
@@ -28,5 +29,6 @@ def command(imu_csv, out_path, keep, gravity):
     """
     from vio_cli.pipeline.import_imu import import_imu
 
-    result = import_imu(imu_csv, out_path, keep, gravity)
+    with ProgressBars(console):  # the warnings about the input, printed before the summary
+        result = import_imu(imu_csv, out_path, keep, gravity)
     console.print(f"vio import-imu: {result.describe()}", soft_wrap=True, highlight=False)
