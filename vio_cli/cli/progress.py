@@ -27,8 +27,11 @@ class ProgressBars:
 
     def progress(self, task: str, done: int, total: int | None, info: str = "") -> None:
         if self.bars is None:
+            # bars only on a terminal: in a log (a pipe, CI) rich leaves a line behind even when the bars are
+            # removed, and stderr is to hold the error's one line then
             self.bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=self.console)
+                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=self.console,
+                                 disable=not self.console.is_terminal)
             self.bars.start()
         if task not in self.tasks:
             self.tasks[task] = self.bars.add_task(task, total=total, info=info)

@@ -55,16 +55,18 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
 
 def check_frames_within_imu(frame_t_ns: np.ndarray, imu, frames_file: Path, imu_file: Path, use_gyro: bool) -> None:
     """Frames outside the IMU's time span are tracked without the gyro's prediction. None inside: refused
-    (the camera and the IMU do not share a clock: another unit, an offset); some outside: a warning."""
+    (the camera and the IMU do not share a clock: another unit, an offset), as is one inside (nothing to
+    predict between); some outside: a warning."""
     t0, t1 = int(imu.t_ns[0]), int(imu.t_ns[-1])
     outside = (frame_t_ns < t0) | (frame_t_ns > t1)
     if not outside.any():
         return
     span = (f"the IMU's time span ({imu_file}: {t0 * 1e-9:.3f} to {t1 * 1e-9:.3f} s; frames "
             f"{int(frame_t_ns[0]) * 1e-9:.3f} to {int(frame_t_ns[-1]) * 1e-9:.3f} s)")
-    if outside.all() and use_gyro:
-        raise InputError(frames_file, f"no frame lies within {span}: do the camera and the IMU share a clock? "
-                                      f"(tracking.use_gyro=false tracks without the IMU)")
+    if (~outside).sum() < 2 and use_gyro:
+        raise InputError(frames_file, f"{int((~outside).sum())} of {len(frame_t_ns)} frames lie within {span}: do "
+                                      f"the camera and the IMU share a clock? (tracking.use_gyro=false tracks "
+                                      f"without the IMU)")
     warn_input(frames_file, f"{int(outside.sum())} of {len(frame_t_ns)} frames lie outside {span}; they are "
                             f"tracked without the gyro")
 

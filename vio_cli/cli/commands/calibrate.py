@@ -32,11 +32,11 @@ def command(dataset, out_path, config_path, overrides):
     from vio_cli.io.dataset import open_dataset
     from vio_cli.pipeline.calibrate import calibrate_dataset, corrected_sensor_yaml
 
-    cfg = load_config(CalibrateConfig, config_path, overrides)
-    if out_path is not None:
-        check_output_dir(Path(out_path).parent)
-    ds = open_dataset(dataset)
     with ProgressBars(console) as bars:
+        cfg = load_config(CalibrateConfig, config_path, overrides)
+        if out_path is not None:
+            check_output_dir(Path(out_path).parent)
+        ds = open_dataset(dataset)
         run = calibrate_dataset(ds, cfg, hooks=bars.hooks)
     for line in run.summary_lines():
         console.print(f"vio calibrate: {line}", soft_wrap=True, highlight=False)

@@ -61,8 +61,8 @@ def command(paths, outdir, align, segments, labels, config_path, overrides):
             raise click.BadParameter(f"expected {len(estimates)} non-empty labels, got {labels!r}",
                                      param_hint="--labels")
     extra = list(overrides) + ([f"align={align}"] if align else [])
-    options = load_config(EvaluateConfig, config_path, extra, _segments(segments))
     with ProgressBars(console):  # the warnings about the inputs, printed before the summary
+        options = load_config(EvaluateConfig, config_path, extra, _segments(segments))
         run = run_evaluate(estimates, groundtruth, outdir, options, label_list)
     for note in run.evaluation.metrics["notes"]:
         console.print(f"[yellow]note:[/] {note}")

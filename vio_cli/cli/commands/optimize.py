@@ -47,7 +47,7 @@ def command(dataset, preintegrated, tracks, outdir, solver, lag, imu_factor, ini
     if imu_only:
         extra.append("imu_only=true")
     options = {} if lag is None else {"fixed_lag.lag_s": ("--lag", lag)}
-    cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra, options)
     with ProgressBars(console) as bars:
+        cfg = load_config(OptimizeConfig, config_path, list(overrides) + extra, options)
         run = run_optimize(dataset, preintegrated, tracks, outdir, cfg, hooks=bars.hooks)
     console.print(run.describe())

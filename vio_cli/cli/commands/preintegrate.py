@@ -77,9 +77,9 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
         raise click.UsageError("--bias-from-groundtruth cannot be combined with --bias-gyro/--bias-acc")
     bg = parse_vector3(bias_gyro, "--bias-gyro", GYRO_BIAS) or (0.0, 0.0, 0.0)
     ba = parse_vector3(bias_acc, "--bias-acc", ACC_BIAS) or (0.0, 0.0, 0.0)
-    cfg = load_config(ImuConfig, config_path, overrides)
     schedule = KeyframeSchedule(file=None if keyframes_path is None else Path(keyframes_path), rate_hz=rate_hz)
     with ProgressBars(console) as bars:
+        cfg = load_config(ImuConfig, config_path, overrides)
         run = run_preintegrate(open_source(dataset, source), out_path, cfg, schedule, bias_gyro=bg, bias_acc=ba,
                                bias_from_groundtruth=bias_from_groundtruth, hooks=bars.hooks)
     if summary:

@@ -35,9 +35,9 @@ def command(dataset, out_dir, config_path, overrides, from_stage, use_dataset_tr
     from vio_cli.pipeline.report import accuracy_rows
     from vio_cli.pipeline.runner import run_pipeline
 
-    cfg = load_config(PipelineConfig, config_path, overrides)
     cfg_dir = Path(config_path).resolve().parent if config_path else None
     with ProgressBars(console) as bars:
+        cfg = load_config(PipelineConfig, config_path, overrides)
         def announce(message: str) -> None:
             bars.stop()  # a finished stage's bar, before its summary
             console.print(message, soft_wrap=True, highlight=False)

@@ -57,10 +57,10 @@ def command(out_dir, config_path, overrides, seed, runs, render, duration, sourc
     from vio_cli.simulation.dataset import simulate_dataset, simulate_from_recording, write_dataset
 
     options = {} if duration is None else {"trajectory.max_duration_s": ("--duration", duration)}
-    config = load_config(SimulationConfig, config_path, extra, options)
-    out = Path(out_dir)
-    targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
     with ProgressBars(console) as bars:
+        config = load_config(SimulationConfig, config_path, extra, options)
+        out = Path(out_dir)
+        targets = [(out, seed)] if runs == 1 else [(out / f"run_{i:03d}", seed + i) for i in range(runs)]
         for k, (target, run_seed) in enumerate(targets):
             if runs > 1:
                 bars.progress("runs", k, len(targets))

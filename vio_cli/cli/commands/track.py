@@ -32,7 +32,7 @@ def command(dataset, out_path, config_path, overrides, debug_dir, on_bad_image, 
     from vio_cli.pipeline.track import run_track
 
     overrides = tuple(overrides) + ((f"image.on_bad_image={on_bad_image}",) if on_bad_image else ())
-    cfg = load_config(FrontendConfig, config_path, overrides)
     with ProgressBars(console) as bars:
+        cfg = load_config(FrontendConfig, config_path, overrides)
         run = run_track(open_source(dataset, source), out_path, cfg, debug_dir=debug_dir, hooks=bars.hooks)
     console.print(f"vio track: {run.describe()}", soft_wrap=True, highlight=False)
