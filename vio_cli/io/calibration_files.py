@@ -25,9 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.data import CameraSensor, ImuSensor
+from vio_cli.data.ranges import CLOCK_OFFSET_S, DISTORTION, NOISE_DENSITY, PIXELS, SENSOR_RATE_HZ, Range
 from vio_cli.geometry.rigid import rigid_transform_problem
 from vio_cli.io.errors import InputError
 from vio_cli.io.euroc import DISTORTION_SPELLINGS, load_sensor_yaml, read_camera_sensor_yaml, read_imu_sensor_yaml
+from vio_cli.io.textfile import yaml_number
 
 # Kalibr spells the models as these; the geometry is EuRoC's (radial-tangential = OpenCV's plumb bob)
 _KALIBR_DISTORTIONS = {"radtan": "radtan", "equidistant": "equidistant", "equi": "equidistant", "none": "none"}
@@ -49,15 +51,15 @@ class Calibration:
 _UNSTATED_RATE_HZ = 20.0  # stands for Kalibr's unstated camera rate until the recording's replaces it
 
 
-def _numbers(node, key: str, path: Path, count: int | None = None) -> tuple[float, ...]:
-    try:
-        values = tuple(float(x) for x in node[key])
-    except KeyError:
-        raise InputError(path, f"missing key '{key}'") from None
-    except (TypeError, ValueError):
-        raise InputError(path, f"key '{key}' must be a list of numbers") from None
-    if (count is not None and len(values) != count) or not all(np.isfinite(values)):
-        raise InputError(path, f"key '{key}' must be {count or 'a list of'} finite numbers")
+def _numbers(node, key: str, path: Path, count: int | None = None, rng: Range = PIXELS) -> tuple[float, ...]:
+    """node[key]: a list of YAML numbers (not strings, not true/false) inside `rng`."""
+    if key not in node:
+        raise InputError(path, f"missing key '{key}'")
+    raw = node[key]
+    values = tuple(yaml_number(x) for x in raw) if isinstance(raw, (list, tuple)) else (None,)
+    if None in values or (count is not None and len(values) != count) or rng.problem(values) is not None:
+        raise InputError(path, f"key '{key}' must be a list of {count or ''} numbers in {rng}, got {raw!r}"
+                         .replace("of  ", "of "))
     return values
 
 
@@ -68,12 +70,15 @@ def _kalibr_camera(node: dict, path: Path) -> CameraSensor:
     fu, fv, cu, cv = _numbers(node, "intrinsics", path, 4)
     if fu <= 0 or fv <= 0:
         raise InputError(path, "cam0: key 'intrinsics' needs fu, fv > 0")
-    w, h = (int(x) for x in _numbers(node, "resolution", path, 2))
+    w, h = _numbers(node, "resolution", path, 2, Range(1, 100_000, unit="px"))
+    if w != int(w) or h != int(h):
+        raise InputError(path, f"cam0: key 'resolution' must be whole pixels, got {node['resolution']!r}")
+    w, h = int(w), int(h)
     spelled = str(node.get("distortion_model", "none"))
     if spelled not in _KALIBR_DISTORTIONS:
         raise InputError(path, f"cam0: distortion_model '{spelled}' is not supported (radtan, equidistant or none)")
     model_name, n_coeffs = DISTORTION_SPELLINGS[_KALIBR_DISTORTIONS[spelled]]
-    coeffs = _numbers(node, "distortion_coeffs", path) if n_coeffs else ()
+    coeffs = _numbers(node, "distortion_coeffs", path, rng=DISTORTION) if n_coeffs else ()
     if len(coeffs) != n_coeffs:
         raise InputError(path, f"cam0: key 'distortion_coeffs': {spelled} needs {n_coeffs} values, got {len(coeffs)}")
     if "T_cam_imu" not in node:
@@ -89,9 +94,10 @@ def _kalibr_camera(node: dict, path: Path) -> CameraSensor:
     R, t = T_cam_imu[:3, :3], T_cam_imu[:3, 3]
     T_BS = np.eye(4)
     T_BS[:3, :3], T_BS[:3, 3] = R.T, -R.T @ t
-    shift = float(node.get("timeshift_cam_imu", 0.0))
-    if w <= 0 or h <= 0 or not np.isfinite(shift):
-        raise InputError(path, "cam0: resolution must be positive and timeshift_cam_imu finite")
+    shift = yaml_number(node.get("timeshift_cam_imu", 0.0))
+    if shift is None or CLOCK_OFFSET_S.problem(shift) is not None:
+        raise InputError(path, f"cam0: key 'timeshift_cam_imu' must be a number in {CLOCK_OFFSET_S}, "
+                               f"got {node.get('timeshift_cam_imu')!r}")
     return CameraSensor(resolution=(w, h), intrinsics=(fu, fv, cu, cv), distortion_model=model_name,
                         distortion_coefficients=coeffs, T_BS=T_BS, rate_hz=_UNSTATED_RATE_HZ, time_offset_s=shift)
 
@@ -100,14 +106,14 @@ def _kalibr_imu(node: dict, path: Path) -> ImuSensor:
     values = {}
     for key in ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density",
                 "accelerometer_random_walk", "update_rate"):
-        try:
-            values[key] = float(node[key])
-        except KeyError:
-            raise InputError(path, f"imu0: missing key '{key}'") from None
-        except (TypeError, ValueError):
-            raise InputError(path, f"imu0: key '{key}' is not a number") from None
-        if not (np.isfinite(values[key]) and values[key] > 0):
-            raise InputError(path, f"imu0: key '{key}' must be a positive finite number")
+        if key not in node:
+            raise InputError(path, f"imu0: missing key '{key}'")
+        values[key] = yaml_number(node[key])
+        if values[key] is None:
+            raise InputError(path, f"imu0: key '{key}' is not a number: {node[key]!r}")
+        rng = SENSOR_RATE_HZ if key == "update_rate" else NOISE_DENSITY
+        if rng.problem(values[key]) is not None:
+            raise InputError(path, f"imu0: key '{key}' {rng.problem(values[key])}")
     return ImuSensor(rate_hz=values["update_rate"], gyro_noise_density=values["gyroscope_noise_density"],
                      gyro_random_walk=values["gyroscope_random_walk"],
                      acc_noise_density=values["accelerometer_noise_density"],

@@ -403,8 +403,24 @@ def read_groundtruth_csv(path: str | Path) -> GroundTruth:
     """A EuRoC ground-truth CSV (also the format of `vio optimize`'s states.csv)."""
     t, rest, lines = read_numeric_table(path, 17)
     q = checked_unit_quaternions(rest[:, 3:7], Path(path), lines)
+    check_state_ranges(rest, Path(path), lines)
     return GroundTruth(t_ns=t, p=rest[:, 0:3].copy(), q_wxyz=q, v=rest[:, 7:10].copy(),
                        bg=rest[:, 10:13].copy(), ba=rest[:, 13:16].copy())
+
+
+# positions within 10 000 km of the origin, speeds below 10 km/s: beyond, a column holds something else
+_STATE_LIMITS = ((0, "position", 1e7, "m"), (7, "velocity", 1e4, "m/s"), (10, "gyro bias", MAX_GYRO_RAD_S, "rad/s"),
+                 (13, "accelerometer bias", MAX_ACC_M_S2, "m/s^2"))
+
+
+def check_state_ranges(rest: np.ndarray, path: Path, lines) -> None:
+    """The p, q, v, bg, ba columns of a ground-truth (or states.csv) row within physical bounds."""
+    for first, name, limit, unit in _STATE_LIMITS:
+        over = np.abs(rest[:, first:first + 3]) > limit
+        if over.any():
+            k, c = np.argwhere(over)[0]
+            raise InputError(path, f"{name} {rest[k, first + c]:g} {unit} (column {first + c + 2}) is beyond "
+                                   f"{limit:g} {unit}: other units or corrupt", line=int(lines[k]))
 
 
 def read_mocap_csv(path: str | Path, sensor_yaml: str | Path | None = None) -> GroundTruth:
