@@ -50,11 +50,6 @@ class KeyframeSchedule:
             if self.rate_hz > median_hz:
                 raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({median_hz:.0f} Hz): keyframe "
                                          f"intervals would hold no IMU sample")
-            k = int(np.argmax(dt))
-            if dt[k] * 1e-9 > 1.0 / self.rate_hz:
-                raise InputError(imu_source, f"a gap of {dt[k] * 1e-9:.4g} s between samples {k + 1} and {k + 2} (at "
-                                             f"{int(imu.t_ns[k])} ns) is longer than the keyframe interval of {source} "
-                                             f"({1.0 / self.rate_hz:.4g} s): intervals inside it would hold no sample")
         span = (None, None) if groundtruth is None else (groundtruth.t_ns[0], groundtruth.t_ns[-1])
         times = keyframe_times_at_rate(imu, self.rate_hz, *span)
         if len(times) < 2:
@@ -65,6 +60,23 @@ class KeyframeSchedule:
                 what = f"and the ground truth overlap for {max(overlap, 0.0):.4g} s"
             raise InputError(imu_source, f"the IMU {what}: fewer than 2 keyframes at {source}")
         return times, source
+
+
+def refuse_intervals_in_gaps(imu, t_i: np.ndarray, t_j: np.ndarray, imu_file, source: str) -> None:
+    """A keyframe interval with no IMU sample inside, in a gap of over ten sample periods (a dropout, not
+    keyframes between two samples): its preintegration would hold one sample over the whole gap."""
+    t = imu.t_ns
+    if len(t) < 3:
+        return
+    inside = np.searchsorted(t, t_j, "left") - np.searchsorted(t, t_i, "right")
+    after = np.clip(np.searchsorted(t, t_i, "right"), 1, len(t) - 1)
+    gap = t[after] - t[after - 1]
+    bad = (inside == 0) & (gap > 10 * np.median(np.diff(t)))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(imu_file, f"a gap of {gap[k] * 1e-9:.4g} s between samples {after[k]} and {after[k] + 1} "
+                                   f"(at {int(t[after[k] - 1])} ns) holds keyframe interval {k} of {source} "
+                                   f"({int(t_i[k])} to {int(t_j[k])} ns) without a sample")
 
 
 def groundtruth_biases(dataset: Dataset, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -103,6 +115,7 @@ def run_preintegrate(dataset: str | Path, out_path: str | Path, config: ImuConfi
     gt = ds.groundtruth() if bias_from_groundtruth else None
     times, source = keyframes.times(imu, gt, ds.file("imu"))
     t_i, t_j = consecutive_intervals(times)
+    refuse_intervals_in_gaps(imu, t_i, t_j, ds.file("imu"), source)
     if bias_from_groundtruth:
         bias_gyro, bias_acc = groundtruth_biases(ds, t_i)
     progress = None

@@ -45,11 +45,14 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
             raise InputError(dataset.file("groundtruth"), "tracking.gyro_bias_source is 'groundtruth' but the "
                                                           "dataset has no ground truth")
         groundtruth = dataset.groundtruth()
-    imu, bias = debias_gyro(imu, config, groundtruth, warn)
+    def about(part: str):  # the library's warnings, as `FILE: problem`
+        return None if warn is None else (lambda message: warn(f"{dataset.file(part)}: {message}"))
+
+    imu, bias = debias_gyro(imu, config, groundtruth, about("imu"))
     frames = iter_frames(frame_list, sensor.resolution, policy, warn)
     result = track_sequence(frames, camera, config, R_BC=sensor.T_BS[:3, :3], imu=imu,
                             frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames, on_frame=on_frame,
-                            warn=warn)
+                            warn=about("camera_sensor"))
     return dataclasses.replace(result, gyro_bias=bias)
 
 
