@@ -3,6 +3,7 @@ validates), and every stage config named by configs/pipeline.yaml exists."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -51,3 +52,47 @@ def test_non_finite_numbers_are_refused_naming_the_key(value):
     key = "tracking.gyro_bias" if value.startswith("[") else "detection.min_distance_px"
     with pytest.raises(ConfigError, match=rf"key '{key}(\[0\])?' must be a finite number"):
         load_config(FrontendConfig, None, [f"{key}={value}"])
+
+
+def _bounded_keys(cls, prefix=""):
+    """(dotted key, Range) of every field of `cls` and its sections that declares a physical range."""
+    import dataclasses
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            yield from _bounded_keys(hints[f.name], f"{prefix}{f.name}.")
+        elif "range" in f.metadata:
+            yield prefix + f.name, f.metadata["range"]
+
+
+RANGED = [(cls, key, rng) for cls in (FrontendConfig, ImuConfig, OptimizeConfig, EvaluateConfig, SimulationConfig,
+                                      CalibrateConfig) for key, rng in _bounded_keys(cls)]
+
+
+def test_the_configs_declare_ranges_for_their_physical_quantities():
+    keys = {key for _, key, _ in RANGED}
+    assert {"vision.sigma_px", "fixed_lag.lag_s", "detection.min_distance_px", "tracking.gyro_bias", "gravity",
+            "noise.gyro_noise_density", "imu.rate_hz", "camera.rate_hz", "trajectory.max_duration_s",
+            "room.landmark_seed", "visual.seed", "rpe.delta", "relative_error.segment_lengths_m"} <= keys
+    assert len(RANGED) >= 100
+
+
+@pytest.mark.parametrize("cls, key, rng", RANGED, ids=[f"{c.__name__}.{k}" for c, k, _ in RANGED])
+def test_a_value_outside_the_range_names_the_key_and_the_range(cls, key, rng):
+    from vio_cli.config import ConfigError
+
+    default = load_config(cls, None)
+    for section in key.split("."):
+        default = getattr(default, section)
+    outside = [x for x in ((rng.hi * 10 + 1) if rng.hi is not None else None,
+                           (rng.lo - abs(rng.lo) - 1) if rng.lo is not None else None) if x is not None]
+    for x in outside:
+        value = [x] * len(default) if isinstance(default, tuple) and default else x
+        if isinstance(default, tuple) and not default:
+            value = [x]
+        literal = str(value).replace("'", "") if isinstance(value, list) else repr(value)
+        with pytest.raises(ConfigError, match=rf"key '{key}(\[\d\])?' must be (a finite number )?in "
+                                              rf"{re.escape(str(rng))}"):
+            load_config(cls, None, [f"{key}={literal}"])
