@@ -213,6 +213,8 @@ CASES = [
     C("imu-yaml-not-a-mapping", PRE, write_bytes(IMU_YAML, b"- 1\n- 2\n"), "imu0/sensor.yaml"),
     C("imu-yaml-invalid", PRE, append_text(IMU_YAML, "foo: [1, 2\n"), "imu0/sensor.yaml"),
     C("imu-yaml-empty", PRE, write_bytes(IMU_YAML, b""), "imu0/sensor.yaml"),
+    C("imu-yaml-nul", PRE, write_bytes(IMU_YAML, b"rate_hz: 2\x0000\n"), "imu0/sensor.yaml", "invalid YAML"),
+    C("config-nul", TRACK + ["--config", "{root}/bad.yaml"], write_bytes("bad.yaml", b"a: \x00\n"), "bad.yaml"),
     C("imu-yaml-T_BS-not-rigid", PRE, replace_text(IMU_YAML, "  data: [1.0", "  data: [2.0, 0.0, 0.0, 0.0,"),
       "imu0/sensor.yaml"),
     # --- cam0/sensor.yaml (track, optimize)
@@ -255,6 +257,7 @@ CASES = [
         ("id-negative", set_field(TRACKS, 0, 1, "-3"), "feature_id"),
         ("id-fraction", set_field(TRACKS, 0, 1, "2.5"), "feature_id"),
         ("u-nan", set_field(TRACKS, 2, 2, "nan"), "NaN"),
+        ("u-1e20", set_field(TRACKS, 2, 2, "1e20"), "u = 1e+20"),
         ("u-text", set_field(TRACKS, 2, 2, "left"), "column 3"),
         ("time-text", set_field(TRACKS, 2, 0, "t0"), "column 1"),
         ("unsorted", map_times(TRACKS, lambda k, t: t - 10 ** 9 * (k == 60)), "sorted"),

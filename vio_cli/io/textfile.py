@@ -40,16 +40,22 @@ def read_input_text(path: str | Path, what: str = "file", error: type[InputError
 
 def parse_yaml_mapping(text: str, path: str | Path, error: type[InputError] = InputError) -> dict:
     """A YAML document that must be a mapping (an empty document is an empty mapping)."""
-    loader = _DuplicateKeyLoader(text)
-    loader.duplicates = []
+    loader = None
     try:
+        loader = _DuplicateKeyLoader(text)  # its reader refuses control characters (a NUL) at once
+        loader.duplicates = []
         doc = loader.get_single_data()
+    except yaml.reader.ReaderError as exc:
+        char = f"U+{exc.character:04X}" if isinstance(exc.character, int) else repr(exc.character)
+        raise error(path, f"invalid YAML: character {char} at position {exc.position} is not "
+                          f"allowed") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise error(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
                     line=None if mark is None else mark.line + 1) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     for key, first, again in loader.duplicates:
         warn_input(path, f"key '{key}' appears twice (lines {first} and {again}); the last one is used", line=again)
     if doc is None:

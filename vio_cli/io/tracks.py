@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.data import Tracks
+from vio_cli.data.ranges import PIXELS
 from vio_cli.io.atomic import atomic_write_text
 from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
@@ -56,6 +57,11 @@ def read_tracks(path: str | Path) -> Tracks:
         t, rest, lines = read_numeric_table(path, 4, increasing_first=False, header_prefix="timestamp_ns")
         camera = np.zeros(len(t), dtype=np.int64)
     fid = _non_negative_integers(rest[:, 0], "feature_id", path, lines)
+    far = np.abs(rest[:, 1:3]) > PIXELS.hi
+    if far.any():
+        k, c = np.argwhere(far)[0]
+        raise InputError(path, f"{'uv'[c]} = {rest[k, 1 + c]:g} is beyond {PIXELS} (undistorted pixels of a real "
+                               f"camera)", line=int(lines[k]))
     if len(t) > 1:
         dt, dc, df = np.diff(t), np.diff(camera), np.diff(fid)
         out_of_order = (dt < 0) | ((dt == 0) & ((dc < 0) | ((dc == 0) & (df <= 0))))
