@@ -18,6 +18,7 @@ import importlib
 import pkgutil
 import signal
 import sys
+import warnings
 
 import click
 
@@ -29,6 +30,11 @@ from vio_cli.io.errors import InputError
 # the order of the pipeline, for `vio --help`; commands not listed come after
 PIPELINE_ORDER = ["simulate", "import-imu", "calibrate", "track", "preintegrate", "optimize", "evaluate", "run",
                   "report"]
+
+
+def one_line(message: str) -> str:
+    """An error message as one line: a newline in a path or a value is shown escaped (\\n), never split."""
+    return message.replace("  ", " ").replace("\r", "\\r").replace("\n", "\\n")
 
 
 class VioGroup(click.Group):
@@ -49,10 +55,19 @@ class VioGroup(click.Group):
 
     def invoke(self, ctx):
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                # numpy's RuntimeWarnings (overflow, invalid value) are not for users: what they signal is
+                # checked and said in one line (InputError) where it matters
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return super().invoke(ctx)
+        except click.UsageError as exc:
+            # one line, not click's usage block; the option is named in the message (exit 2)
+            cmd = ctx.invoked_subcommand or ""
+            click.echo(one_line(f"vio {cmd}: error: {exc.format_message()}".replace("vio :", "vio:")), err=True)
+            sys.exit(exc.exit_code)
         except InputError as exc:
             cmd = ctx.invoked_subcommand or ""
-            click.echo(f"vio {cmd}: error: {exc}".replace("  ", " "), err=True)
+            click.echo(one_line(f"vio {cmd}: error: {exc}"), err=True)
             sys.exit(exc.exit_code)
         except OSError as exc:
             # a full disk, a read-only or unwritable folder, a name too long: one line naming the path
@@ -61,7 +76,7 @@ class VioGroup(click.Group):
                 raise
             cmd = ctx.invoked_subcommand or ""
             where = f"{exc.filename}: " if exc.filename else ""
-            click.echo(f"vio {cmd}: error: {where}{exc.strerror or exc}".replace("\n", " "), err=True)
+            click.echo(one_line(f"vio {cmd}: error: {where}{exc.strerror or exc}"), err=True)
             sys.exit(2)
         except KeyboardInterrupt as exc:  # here, not in click's main: that prints a blank line first
             _interrupted(exc)
@@ -111,11 +126,18 @@ def main() -> None:
         cli.main(prog_name="vio", standalone_mode=False)
     except click.exceptions.Exit as exc:
         _finish(exc.exit_code)
-    except click.ClickException as exc:  # usage errors: click's message, exit 2
-        exc.show()
+    except click.ClickException as exc:  # usage errors of `vio` itself: one line, exit 2
+        click.echo(one_line(f"vio: error: {exc.format_message()}"), err=True)
         _finish(exc.exit_code)
     except (KeyboardInterrupt, click.exceptions.Abort) as exc:  # while parsing the command line
         _interrupted(exc.__cause__ or exc)
+    except ImportError as exc:
+        # the stage libraries are imported when a command runs: an interrupt while a C extension
+        # initialises surfaces as its ImportError
+        cause = exc.__cause__ or exc.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            _interrupted(cause)
+        raise
     except SystemExit as exc:
         _finish(exc.code)
     _finish(0)

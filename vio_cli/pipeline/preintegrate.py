@@ -34,22 +34,49 @@ class KeyframeSchedule:
         if (self.file is None) == (self.rate_hz is None):
             raise ValueError("give exactly one of a keyframe file or a rate")
 
-    def times(self, imu, groundtruth=None) -> tuple[np.ndarray, str]:
+    def times(self, imu, groundtruth=None, imu_file: str | Path | None = None) -> tuple[np.ndarray, str]:
         """The keyframe times and where they came from (for messages). At a rate, the keyframes
-        cover the IMU span (and the ground truth's, when given)."""
+        cover the IMU span (and the ground truth's, when given). A problem of the IMU data (too short, a gap
+        longer than a keyframe interval) names `imu_file`, not the rate."""
         if self.file is not None:
             return read_keyframe_times(self.file), str(self.file)
         source = f"--rate {self.rate_hz:g}"
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise InputError(source, "the rate must be a positive number")
-        if len(imu) > 1 and self.rate_hz > imu.rate_hz:
-            raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({imu.rate_hz:.0f} Hz): keyframe "
-                                     f"intervals would hold no IMU sample")
+        imu_source = imu_file if imu_file is not None else "the IMU"
+        if len(imu) > 2:
+            dt = np.diff(imu.t_ns)
+            median_hz = 1e9 / float(np.median(dt))
+            if self.rate_hz > median_hz:
+                raise InputError(source, f"{self.rate_hz:g} Hz is faster than the IMU ({median_hz:.0f} Hz): keyframe "
+                                         f"intervals would hold no IMU sample")
         span = (None, None) if groundtruth is None else (groundtruth.t_ns[0], groundtruth.t_ns[-1])
         times = keyframe_times_at_rate(imu, self.rate_hz, *span)
         if len(times) < 2:
-            raise InputError(source, f"{self.rate_hz:g} Hz gives fewer than 2 keyframes over the IMU span")
+            if groundtruth is None:
+                what = f"spans {(int(imu.t_ns[-1]) - int(imu.t_ns[0])) * 1e-9:.4g} s ({len(imu)} samples)"
+            else:
+                overlap = (min(int(imu.t_ns[-1]), int(span[1])) - max(int(imu.t_ns[0]), int(span[0]))) * 1e-9
+                what = f"and the ground truth overlap for {max(overlap, 0.0):.4g} s"
+            raise InputError(imu_source, f"the IMU {what}: fewer than 2 keyframes at {source}")
         return times, source
+
+
+def refuse_intervals_in_gaps(imu, t_i: np.ndarray, t_j: np.ndarray, imu_file, source: str) -> None:
+    """A keyframe interval with no IMU sample inside, in a gap of over ten sample periods (a dropout, not
+    keyframes between two samples): its preintegration would hold one sample over the whole gap."""
+    t = imu.t_ns
+    if len(t) < 3:
+        return
+    inside = np.searchsorted(t, t_j, "left") - np.searchsorted(t, t_i, "right")
+    after = np.clip(np.searchsorted(t, t_i, "right"), 1, len(t) - 1)
+    gap = t[after] - t[after - 1]
+    bad = (inside == 0) & (gap > 10 * np.median(np.diff(t)))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(imu_file, f"a gap of {gap[k] * 1e-9:.4g} s between samples {after[k]} and {after[k] + 1} "
+                                   f"(at {int(t[after[k] - 1])} ns) holds keyframe interval {k} of {source} "
+                                   f"({int(t_i[k])} to {int(t_j[k])} ns) without a sample")
 
 
 def groundtruth_biases(dataset: Dataset, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -86,8 +113,9 @@ def run_preintegrate(dataset: str | Path, out_path: str | Path, config: ImuConfi
     noise = config.resolve(ds.imu_sensor())
     imu = ds.imu()
     gt = ds.groundtruth() if bias_from_groundtruth else None
-    times, source = keyframes.times(imu, gt)
+    times, source = keyframes.times(imu, gt, ds.file("imu"))
     t_i, t_j = consecutive_intervals(times)
+    refuse_intervals_in_gaps(imu, t_i, t_j, ds.file("imu"), source)
     if bias_from_groundtruth:
         bias_gyro, bias_acc = groundtruth_biases(ds, t_i)
     progress = None
