@@ -75,7 +75,10 @@ def test_auto_on_a_euroc_still_start_is_static_with_its_ate(euroc_v1_02_imu, tmp
     assert (out / "trajectory.tum").read_bytes() == (static / "trajectory.tum").read_bytes()
     init = _initial_state(out)
     assert (init["requested"], init["source"], init["start_keyframe"]) == ("auto", "static", 0)
-    assert init["reason"].startswith("still start") and init["seconds"] >= 0
+    assert init["reason"].startswith("still start") and "seconds" not in init  # wall-clock: timing.csv's
+    from vio_cli.io.optimize_outputs import read_timing_csv
+
+    assert read_timing_csv(out / "timing.csv").initialisation_s >= 0
     assert init["still_from_ns"] <= init["t_ns"] <= init["still_to_ns"]
     m = json.loads((out / "evaluation" / "metrics.json").read_text())
     assert m["ate_trans_rmse_m"] < 0.065  # measured 0.0519 m (0.0522 m from the ground truth)
@@ -122,8 +125,9 @@ def test_motion_that_never_excites_it_waits_then_exits_2(motion, tmp_path):
     assert res.exit_code == 2, res.output
     assert res.exception is None or isinstance(res.exception, SystemExit)  # no traceback
     lines = [line for line in res.output.splitlines() if line.strip()]
-    waiting = [line for line in lines if "waiting (window from keyframe" in line]
-    assert waiting and all(line.startswith("warning: --init visual-inertial: waiting") for line in waiting)
+    # the windows' refusals are warnings, printed when a command finishes; one that fails prints its error
+    # line alone, which names the reason (the library's warn() hears every refusal: tests/test_vi_init.py)
+    assert not [line for line in lines if "waiting (window from keyframe" in line]
     error = [line for line in lines if "error:" in line]
     assert len(error) == 1
     assert "--init auto chose visual-inertial (moving start" in error[0]

@@ -53,8 +53,9 @@ def _signature(path: Path):
         doc = json.loads(path.read_text())
         return json.dumps({k: {kk: vv for kk, vv in (v or {}).items() if kk != "update_ms"}
                            for k, v in doc["estimates"].items()}, sort_keys=True)
-    if path.name in TIMING_FILES:
-        return [line.rsplit(",", 1)[0] for line in path.read_text().splitlines()]
+    if path.name in TIMING_FILES:  # (optimize's also records the initialisation's time in a comment line)
+        return [line.split(":")[0] if line.startswith("#") else line.rsplit(",", 1)[0]
+                for line in path.read_text().splitlines()]
     return path.read_bytes()
 
 
@@ -478,12 +479,13 @@ def test_reruns_are_byte_identical_but_for_the_timing_files(runs, tmp_path):
     byte for byte except timing.csv, frontend_timing.csv, timing.json and update_time.png (wall-clock)."""
     runner = CliRunner()
     out, sim = tmp_path / "out", tmp_path / "sim"
-    steps = [["simulate", "-o", str(sim), "--config", str(REPO / "configs" / "sample.yaml"), "--duration", "1"],
+    # the sample's 2 s still start and 3 s of motion: optimize --init auto takes static, whose time is wall-clock
+    steps = [["simulate", "-o", str(sim), "--config", str(REPO / "configs" / "sample.yaml"), "--duration", "5"],
              ["track", str(sim), "-o", str(out / "tracks.csv")],
              ["preintegrate", str(sim), "--keyframes", str(sim / "tracks.csv"), "--bias-from-groundtruth", "-o",
               str(out / "pre.npz")],
              ["optimize", str(sim), "--preintegrated", str(out / "pre.npz"), "--tracks", str(sim / "tracks.csv"),
-              "-o", str(out)],
+              "-o", str(out), "--init", "auto"],
              ["evaluate", str(out), str(sim), "-o", str(out / "evaluation"), "--set", "plots.dpi=30"]]
     snapshots = []
     for _ in range(2):
@@ -499,11 +501,17 @@ def test_reruns_are_byte_identical_but_for_the_timing_files(runs, tmp_path):
     assert len(compared) >= 15
     assert [p for p in compared if first[p] != second[p]] == []
     assert {p.name for p in first if p.name in wall_clock} == wall_clock
+    # the initialisation's wall-clock time: timing.csv's, then timing.json's, never run.yaml's or metrics.json's
+    timing = json.loads((out / "evaluation" / "timing.json").read_text())["estimates"]
+    assert [t["initialisation_s"] >= 0 for t in timing.values()] == [True]
+    assert "seconds" not in (out / "run.yaml").read_text() and "initialisation_s" not in \
+        (out / "evaluation" / "metrics.json").read_text()
     # and the readers still find the timing: vio report's update-time column
     res = runner.invoke(cli, ["report", str(out), "-o", str(tmp_path / "report")])
     assert res.exit_code == 0, res.output
     header, row = (tmp_path / "report.csv").read_text().splitlines()[:2]
-    assert header.split(",")[-1] == "update [ms]" and float(row.split(",")[-1]) > 0
+    cells = dict(zip(header.split(","), row.split(",")))
+    assert float(cells["update [ms]"]) > 0 and cells["init"] == "static"
 
 
 # ------------------------------------------------------------------------------------------- signals

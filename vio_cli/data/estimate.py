@@ -25,6 +25,7 @@ class UpdateTimes:
     t_ns: np.ndarray  # (U,)
     num_factors: np.ndarray  # (U,)
     update_ms: np.ndarray  # (U,)
+    initialisation_s: float | None = None  # wall-clock time the first state took (--init), when recorded
 
 
 @dataclass(frozen=True)

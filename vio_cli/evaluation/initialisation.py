@@ -1,7 +1,8 @@
 """How an estimate started, as `vio evaluate` reports it: the initialisation asked for and used (and
 why: `--init auto` chooses static on a still start, else visual-inertial), the keyframe the estimator
-started at, the time the initialisation took, its gravity, velocity, biases and (visual-inertial)
-scale, and their errors against the ground truth. All of it comes from the `initial_state` of the
+started at, its gravity, velocity, biases and (visual-inertial)
+scale, and their errors against the ground truth (the time it took is wall-clock: timing.csv's
+`initialisation_s`, in the estimate's `timing`). All of it comes from the `initial_state` of the
 run's run.yaml, where `vio optimize` computed the errors against its dataset's ground truth
 (backend.initialisation.initialisation_errors: gravity direction in deg, velocity in m/s in the
 body frame, bias errors, the scale's error in %)."""
@@ -30,7 +31,6 @@ def initialisation_metrics(initial_state: dict | None) -> dict | None:
         "reason": s.get("reason"),
         "start_keyframe": int(s.get("start_keyframe") or 0),
         "t_ns": None if s.get("t_ns") is None else int(s["t_ns"]),
-        "seconds": _floats(s.get("seconds")),
         "waited_s": _floats(s.get("waited_s")),
         "data_s": _floats(s.get("data_s")),
         "gravity_body": _floats(s.get("gravity_body")),

@@ -40,4 +40,5 @@ def timing_metrics(timing: UpdateTimes) -> dict:
            "num_factors": sample_statistics(timing.num_factors)}
     out["update_ms"]["p95"] = float(np.percentile(timing.update_ms, 95)) if len(timing.update_ms) else None
     out["update_ms"]["total_s"] = float(np.sum(timing.update_ms) / 1000.0)
+    out["initialisation_s"] = timing.initialisation_s  # None where timing.csv does not record it
     return out

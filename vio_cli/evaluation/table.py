@@ -75,7 +75,8 @@ def metrics_tables(metrics: dict) -> list[Table]:
             err = init["errors_vs_groundtruth"] or {}
             used = init["method"] if init["requested"] in (None, init["method"]) else \
                 f"{init['requested']} -> {init['method']}"
-            it.add_row(lab, used, str(init["start_keyframe"]), _f(init["seconds"], ".2f"),
+            took = (estimates[lab].get("timing") or {}).get("initialisation_s")
+            it.add_row(lab, used, str(init["start_keyframe"]), _f(took, ".2f"),
                        _f(err.get("gravity_direction_error_deg"), ".3f"), _f(err.get("scale_error_percent"), ".2f"),
                        _f(err.get("velocity_error_m_s"), ".3f"), _f(err.get("bias_gyro_error"), ".2g"),
                        _f(err.get("bias_acc_error"), ".2g"))

@@ -20,7 +20,7 @@ run.yaml                 config, versions, sha256 of the inputs, counts, and `in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -58,8 +58,13 @@ def format_covariance_csv(t_ns: np.ndarray, cov: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
+INITIALISATION_COMMENT = "# initialisation_s: "  # the --init's wall-clock time, a comment line after the header
+
+
 def format_timing_csv(timing: UpdateTimes) -> str:
     lines = [TIMING_HEADER]
+    if timing.initialisation_s is not None:
+        lines.append(f"{INITIALISATION_COMMENT}{timing.initialisation_s:.4f}")
     for k, t, nf, ms in zip(timing.keyframe, timing.t_ns, timing.num_factors, timing.update_ms):
         lines.append(f"{int(k)},{int(t)},{int(nf)},{ms:.4f}")
     return "\n".join(lines) + "\n"
@@ -71,10 +76,11 @@ def states_of(res: OptimizeResult) -> GroundTruth:
 
 
 def write_optimize_outputs(outdir: str | Path, res: OptimizeResult, run_info: dict,
-                           smoothed_covariance: bool = True) -> list[Path]:
+                           smoothed_covariance: bool = True, initialisation_s: float | None = None) -> list[Path]:
     """Write every output file as one set (an interrupt or a failure leaves the earlier set, complete);
-    returns their paths. run_info goes into run.yaml (no wall-clock times: those are timing.csv's alone, so
-    that a re-run writes every other file byte for byte)."""
+    returns their paths. run_info goes into run.yaml (no wall-clock times: those are timing.csv's alone,
+    the updates' and the initialisation's `initialisation_s`, so that a re-run writes every other file
+    byte for byte)."""
     outdir = Path(outdir)
     ensure_output_dir(outdir)
     texts = {
@@ -82,7 +88,7 @@ def write_optimize_outputs(outdir: str | Path, res: OptimizeResult, run_info: di
         STATES_FILE: format_groundtruth_csv(states_of(res)),
         COVARIANCE_FILE: format_covariance_csv(res.t_ns, res.pose_cov_newest),
         COVARIANCE_POSES_FILE: format_tum(res.t_ns * 1e-9, res.p_newest, res.R_newest),
-        TIMING_FILE: format_timing_csv(res.update_times),
+        TIMING_FILE: format_timing_csv(replace(res.update_times, initialisation_s=initialisation_s)),
         RUN_FILE: yaml.safe_dump(run_info, sort_keys=False),
     }
     if smoothed_covariance:
@@ -148,8 +154,17 @@ def read_timing_csv(path: str | Path) -> UpdateTimes:
         t_ns = np.loadtxt(path, delimiter=",", comments="#", skiprows=1, usecols=1, dtype=np.int64, ndmin=1)
     except ValueError:
         raise InputError(path, "column 2 (timestamp_ns) must hold integer nanoseconds") from None
+    initialisation_s = None
+    for line in read_input_text(path).splitlines()[1:3]:
+        if line.startswith(INITIALISATION_COMMENT):
+            try:
+                initialisation_s = float(line[len(INITIALISATION_COMMENT):])
+            except ValueError:
+                raise InputError(path, f"'{line.strip()}' is not a number of seconds", line=2) from None
+            if not np.isfinite(initialisation_s) or initialisation_s < 0:
+                raise InputError(path, f"initialisation_s must be a finite time >= 0, got {initialisation_s}", line=2)
     return UpdateTimes(keyframe=keyframe, t_ns=t_ns, num_factors=rest[:, 1].astype(np.int64),
-                       update_ms=rest[:, 2].copy())
+                       update_ms=rest[:, 2].copy(), initialisation_s=initialisation_s)
 
 
 def is_optimize_folder(path: str | Path) -> bool:

@@ -117,10 +117,9 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
                      "bias_gyro": [float(x) for x in init.bias_gyro],
                      "bias_acc": [float(x) for x in init.bias_acc]}
     if init.details:
-        initial_state.update(init.details)
-    # the wall-clock time of the whole initialisation, the same measure for every kind (it replaces the
-    # visual-inertial details' own count, which starts after the tracks are split per keyframe)
-    initial_state["seconds"] = float(init.seconds)
+        # without the initialiser's computing time: wall-clock times are timing.csv's (initialisation_s, the
+        # same measure for every kind), so that a re-run writes run.yaml byte for byte
+        initial_state.update({k: v for k, v in init.details.items() if k != "seconds"})
     ds = open_dataset(dataset)
     if init.source != "groundtruth" and ds.has_groundtruth():
         errors = initialisation_errors(init, ds.groundtruth(), problem.camera.T_BS)
@@ -150,12 +149,13 @@ class OptimizeRun:
     out_dir: Path
     solver: str
     imu_factor: str
+    initialisation_s: float  # wall-clock time of the --init (timing.csv's initialisation_s)
 
     def describe(self) -> str:
         init = self.run_info["initial_state"]
         start = f" from keyframe {init['start_keyframe']}" if init.get("start_keyframe") else ""
         chosen = f" (auto: {init['reason']})" if init.get("requested") == "auto" else ""
-        return (f"init {init['source']}{start} in {init['seconds']:.1f} s{chosen}; "
+        return (f"init {init['source']}{start} in {self.initialisation_s:.1f} s{chosen}; "
                 f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
                 f"median update {np.median(self.result.timing_update_ms):.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}")
@@ -189,5 +189,6 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
         raise InputError(tracks, "no track made a vision factor (too little parallax or too short): the estimate "
                                  "would be IMU-only (--imu-only for that)")
     info = run_info(dataset, cfg, problem, inputs, res, warnings)
-    write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance)
-    return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor)
+    write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance,
+                           initialisation_s=problem.initial.seconds)
+    return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor, problem.initial.seconds)

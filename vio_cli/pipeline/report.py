@@ -170,7 +170,8 @@ def accuracy_rows(metrics: dict) -> list[tuple[str, str]]:
         init = m.get("initialisation")
         if init:
             asked = f"{init['requested']} -> " if init.get("requested") not in (None, init["method"]) else ""
-            took = f", {init['seconds']:.1f} s" if init.get("seconds") is not None else ""
+            seconds = (m.get("timing") or {}).get("initialisation_s")  # wall-clock: timing.json's
+            took = f", {seconds:.1f} s" if seconds is not None else ""
             out.append((prefix + "initialisation", f"{asked}{init['method']} at keyframe "
                                                    f"{init.get('start_keyframe') or 0}{took}"))
             for key, name, fmt in (("gravity_direction_error_deg", "init gravity direction error [deg]", "{:.3f}"),
