@@ -191,7 +191,7 @@ def test_cli_fixed_lag_writes_every_output(sim_folder, tmp_path):
         assert cov.shape == (len(kt), 37) and np.all(np.isfinite(cov))
     newest = read_tum(out / "trajectory_newest.tum")
     assert np.abs(newest.p - ds.groundtruth.p[j]).max() < 0.15
-    timing = (out / "timing.csv").read_text().splitlines()
+    timing = [line for line in (out / "timing.csv").read_text().splitlines() if not line.startswith("#")]
     assert len(timing) == len(kt) + 1
     info = yaml.safe_load((out / "run.yaml").read_text())
     assert info["config"]["solver"] == "fixed-lag" and info["config"]["fixed_lag"]["lag_s"] == 3.0
