@@ -6,9 +6,9 @@
 solver: isam2            # isam2 (one update per keyframe, full smoothing) | batch (Levenberg-Marquardt)
                          # | fixed-lag (iSAM2 over the last fixed_lag.lag_s seconds, older keyframes marginalised)
 imu_factor: ours         # ours (CustomFactor, eq. 45 + App. C, from the .npz) | gtsam (native ImuFactor from imu0)
-init: groundtruth        # groundtruth (dataset's GT at the first keyframe; studies) | static (still period at
-                         # the start) | visual-inertial (moving start: SfM + IMU alignment, section vi_init)
-                         # | auto (static where the IMU is still at the first keyframe, else visual-inertial)
+init: auto               # auto (static where the IMU is still at the first keyframe, else visual-inertial)
+                         # | static (still period at the start) | visual-inertial (moving start: SfM + IMU
+                         # alignment, section vi_init) | groundtruth (dataset's GT at the first keyframe; studies)
 imu_only: false          # accept tracks that make no vision factor (an IMU-only estimate); else refused
 integration_sigma: 0.0001  # imu_factor gtsam only: PreintegrationParams integration covariance sigma
 

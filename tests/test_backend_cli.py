@@ -37,7 +37,9 @@ def sim_folder(tmp_path_factory):
 
 
 def run(*args):
-    return CliRunner().invoke(cli, ["optimize", *map(str, args)])
+    # from the ground truth unless a test asks otherwise: these tests are about the files and the solvers
+    init = [] if "--init" in args else ["--init", "groundtruth"]
+    return CliRunner().invoke(cli, ["optimize", *map(str, args), *init])
 
 
 def test_outputs_and_formats(sim_folder, tmp_path):
@@ -101,10 +103,11 @@ def test_outputs_replace_all_or_nothing(sim_folder, tmp_path):
     now = {p.name: p.read_bytes() for p in out.iterdir()}
     (out / "run.yaml").unlink()
     (out / "run.yaml").mkdir()  # the last file cannot be written
-    problem, inputs = load_problem(data, pre, tracks, OptimizeConfig())
-    res = optimize(problem, OptimizeConfig())
+    cfg = OptimizeConfig(init="groundtruth")
+    problem, inputs = load_problem(data, pre, tracks, cfg)
+    res = optimize(problem, cfg)
     with pytest.raises(InputError, match="run.yaml"):
-        write_optimize_outputs(out, res, run_info(data, OptimizeConfig(), problem, inputs, res))
+        write_optimize_outputs(out, res, run_info(data, cfg, problem, inputs, res))
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == {k: v for k, v in now.items()
                                                                              if k != "run.yaml"}
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)  # no temporary files
@@ -217,10 +220,11 @@ def test_tracks_without_a_vision_factor_are_refused_unless_imu_only(tmp_path):
         path = tmp_path / f"{name}.csv"
         write_tracks(path, bad)
         res = CliRunner().invoke(cli, ["optimize", str(ds), "--preintegrated", str(pre), "--tracks", str(path),
-                                       "-o", str(tmp_path / f"out_{name}")])
+                                       "-o", str(tmp_path / f"out_{name}"), "--init", "groundtruth"])
         assert res.exit_code == 2, res.output
         assert str(path) in res.output and "IMU-only" in res.output and not (tmp_path / f"out_{name}").exists()
     res = CliRunner().invoke(cli, ["optimize", str(ds), "--preintegrated", str(pre), "--tracks",
-                                   str(tmp_path / "seen_once.csv"), "-o", str(tmp_path / "imu_only"), "--imu-only"])
+                                   str(tmp_path / "seen_once.csv"), "-o", str(tmp_path / "imu_only"), "--imu-only",
+                                   "--init", "groundtruth"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "imu_only" / "trajectory.tum").exists()

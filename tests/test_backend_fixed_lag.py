@@ -171,7 +171,8 @@ def sim_folder(tmp_path_factory):
 
 
 def run(*args):
-    return CliRunner().invoke(cli, ["optimize", *map(str, args)])
+    init = [] if "--init" in args else ["--init", "groundtruth"]  # the solver is under test, not the start
+    return CliRunner().invoke(cli, ["optimize", *map(str, args), *init])
 
 
 def test_cli_fixed_lag_writes_every_output(sim_folder, tmp_path):

@@ -38,7 +38,7 @@ def _one_line_error(res, *fragments: str) -> None:
 
 def _optimize(sim: Path, pre: Path, out: Path):
     return CliRunner().invoke(cli, ["optimize", str(sim), "--preintegrated", str(pre), "--tracks",
-                                    str(sim / "tracks.csv"), "-o", str(out)])
+                                    str(sim / "tracks.csv"), "-o", str(out), "--init", "groundtruth"])
 
 
 def test_truncated_npz(sim_and_pre, tmp_path):

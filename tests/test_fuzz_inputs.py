@@ -37,7 +37,7 @@ def workspace(tmp_path_factory) -> Path:
                   "camera.resolution=[188,120]", "--set", "camera.focal_length=80"],
                  ["preintegrate", str(root / "ds"), "--keyframes", str(root / TRACKS), "-o", str(root / "pre.npz")],
                  ["optimize", str(root / "ds"), "--preintegrated", str(root / "pre.npz"), "--tracks",
-                  str(root / TRACKS), "-o", str(root / "est")]):
+                  str(root / TRACKS), "-o", str(root / "est"), "--init", "groundtruth"]):
         res = runner.invoke(cli, args)
         assert res.exit_code == 0, res.output
     return root
@@ -148,8 +148,9 @@ def no_change(root: Path) -> None:
 TRACK = ["track", "{ds}", "-o", "{out}/tracks.csv"]
 PRE = ["preintegrate", "{ds}", "--rate", "4", "-o", "{out}/pre.npz"]
 PRE_KF = ["preintegrate", "{ds}", "--keyframes", "{root}/" + TRACKS, "-o", "{out}/pre.npz"]
-OPT = ["optimize", "{ds}", "--preintegrated", "{root}/pre.npz", "--tracks", "{root}/" + TRACKS, "-o", "{out}"]
-OPT_STATIC = OPT + ["--init", "static"]
+OPT_ARGS = ["optimize", "{ds}", "--preintegrated", "{root}/pre.npz", "--tracks", "{root}/" + TRACKS, "-o", "{out}"]
+OPT = OPT_ARGS + ["--init", "groundtruth"]  # a 3 s clip: too short for the sensors' own start
+OPT_STATIC = OPT_ARGS + ["--init", "static"]
 EVAL = ["evaluate", "{root}/est", "{ds}", "-o", "{out}"]
 REPORT = ["report", "{root}/est", "-o", "{out}/report"]
 SIM = ["simulate", "-o", "{out}", "--duration", "2"]

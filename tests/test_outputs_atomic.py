@@ -39,6 +39,8 @@ from vio_cli.simulation.dataset import simulate_dataset, write_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO / "sample_data"
+# the outputs are under test, not the start: from the ground truth (the 4 s clips are too short for the sensors')
+FROM_GT = ("init=groundtruth",)
 
 # wall-clock files: compared by their deterministic part only (the rest of every output byte for byte)
 TIMING_FILES = {"timing.csv", "frontend_timing.csv", "timing.json"}
@@ -181,8 +183,8 @@ def test_optimize_outputs_old_or_new_at_every_rename(runs, tmp_path, monkeypatch
     names = (*OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE)
     out, ref_old, ref_new = tmp_path / "out", tmp_path / "ref_old", tmp_path / "ref_new"
     # the old set has the smoothed covariance, the new one does not: its removal is part of the commit
-    run_optimize(runs["sim"], *runs["inputs"]["old"], ref_old, OptimizeConfig())
-    no_smoothed = load_config(OptimizeConfig, None, ["output.smoothed_covariance=false"])
+    run_optimize(runs["sim"], *runs["inputs"]["old"], ref_old, load_config(OptimizeConfig, None, FROM_GT))
+    no_smoothed = load_config(OptimizeConfig, None, [*FROM_GT, "output.smoothed_covariance=false"])
     run_optimize(runs["sim"], *runs["inputs"]["new"], ref_new, no_smoothed)
     old, new = _state(ref_old, names), _state(ref_new, names)
     assert old != new and new[SMOOTHED_COVARIANCE_FILE] is None
@@ -198,7 +200,7 @@ def test_evaluate_outputs_old_or_new_at_every_rename(runs, tmp_path, monkeypatch
     from vio_cli.evaluation.render import OUTPUT_NAMES
 
     opt = tmp_path / "opt"
-    run_optimize(runs["sim"], *runs["inputs"]["new"], opt, OptimizeConfig())
+    run_optimize(runs["sim"], *runs["inputs"]["new"], opt, load_config(OptimizeConfig, None, FROM_GT))
     ev, ref_old, ref_new = tmp_path / "ev", tmp_path / "ref_old", tmp_path / "ref_new"
     se3 = load_config(EvaluateConfig, None, ["align=se3", "plots.dpi=30"])
     run_evaluate([opt], runs["sim"], ref_old, load_config(EvaluateConfig, None, ["plots.dpi=30"]))  # posyaw
@@ -307,10 +309,11 @@ def test_os_errors_on_every_commands_output(runs, frames, tmp_path, monkeypatch)
     out = tmp_path / "out"
     runner = CliRunner()
     if not (runs["root"] / "opt").is_dir():
-        run_optimize(sim, pre, tracks, runs["root"] / "opt", OptimizeConfig())
+        run_optimize(sim, pre, tracks, runs["root"] / "opt", load_config(OptimizeConfig, None, FROM_GT))
     commands = {
         "preintegrate": ["preintegrate", str(sim), "--rate", "4", "-o", str(out / "pre.npz")],
-        "optimize": ["optimize", str(sim), "--preintegrated", str(pre), "--tracks", str(tracks), "-o", str(out)],
+        "optimize": ["optimize", str(sim), "--preintegrated", str(pre), "--tracks", str(tracks), "-o", str(out),
+                     "--init", "groundtruth"],
         "evaluate": ["evaluate", str(runs["root"] / "opt"), str(sim), "-o", str(out / "evaluation"),
                      "--set", "plots.enabled=false"],
         "report": ["report", str(out), "-o", str(out / "report")],
@@ -448,7 +451,7 @@ def test_readers_take_the_earlier_formats_with_the_time_inline(tmp_path):
 @pytest.mark.parametrize("command", [
     ["track", "{sim}", "-o", "{out}"],
     ["preintegrate", "{sim}", "--rate", "4", "-o", "{out}"],
-    ["optimize", "{sim}", "--preintegrated", "{pre}", "--tracks", "{tracks}", "-o", "{out}"],
+    ["optimize", "{sim}", "--preintegrated", "{pre}", "--tracks", "{tracks}", "-o", "{out}", "--init", "groundtruth"],
     ["evaluate", "{sim}/mav0/state_groundtruth_estimate0/data.csv", "{sim}", "-o", "{out}"],
     ["report", "{sim}", "-o", "{out}"],
     ["simulate", "-o", "{out}"],

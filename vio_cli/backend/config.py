@@ -343,7 +343,7 @@ class OptimizeConfig:
     imu_factor: ImuFactorKind = "ours"
     # first state: groundtruth (studies) | static | visual-inertial | auto (static on a still start,
     # else visual-inertial, decided from the IMU at the first keyframe)
-    init: InitRequest = "groundtruth"
+    init: InitRequest = "auto"  # from the sensors; the ground truth only when asked (studies)
     # allow a problem without any vision factor (an IMU-only estimate); otherwise such input is refused
     imu_only: bool = False
     # GTSAM ImuFactor only: covariance of the position integration (small: our model has none)

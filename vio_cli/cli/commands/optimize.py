@@ -30,9 +30,10 @@ from vio_cli.config import load_config
 @click.option("--imu-factor", "imu_factor", type=click.Choice(choices(OptimizeConfig, "imu_factor")), default=None,
               help="Our eq. 45 factor from the .npz, or GTSAM's ImuFactor from the raw samples. [config: imu_factor]")
 @click.option("--init", "init", type=click.Choice(choices(OptimizeConfig, "init")), default=None,
-              help="First state from the ground truth (studies), from a still period at the start, from the tracks "
-                   "and the IMU over the first keyframes (visual-inertial: a moving start), or auto: static where "
-                   "the IMU stands still at the first keyframe, else visual-inertial. [config: init]")
+              help="First state: auto (default): static where the IMU stands still at the first keyframe, else "
+                   "visual-inertial; static: from a still period at the start; visual-inertial: from the tracks and "
+                   "the IMU over the first keyframes (a moving start); groundtruth: the dataset's (studies). "
+                   "[config: init]")
 @click.option("--imu-only", "imu_only", is_flag=True, default=None,
               help="Accept tracks that make no vision factor (an IMU-only estimate); refused otherwise. "
                    "[config: imu_only]")
