@@ -20,7 +20,7 @@ import yaml
 
 from vio_cli.data.ranges import Range
 from vio_cli.io.errors import InputError
-from vio_cli.io.textfile import parse_yaml_mapping, read_input_text
+from vio_cli.io.textfile import parse_yaml_mapping, read_input_text, yaml_number
 
 T = TypeVar("T")
 
@@ -100,14 +100,12 @@ def _coerce(value: Any, tp: Any, key: str, source: str):
             raise ConfigError(source, f"key '{key}' must be an integer; got {value!r}")
         return value
     if tp is float:
-        if isinstance(value, str):  # YAML 1.1 reads 2e-4 (no dot) as a string
-            try:
-                value = float(value)
-            except ValueError:
-                pass
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        # a YAML number (YAML 1.1 reads 2e-4, without a dot, as a string: yaml_number takes it); a quoted
+        # '0.5' or a string Python's float() would read ('\u0661', ' 1_0 ') is not a number in a config
+        number = yaml_number(value)
+        if number is None:
             raise ConfigError(source, f"key '{key}' must be a number; got {value!r}")
-        value = float(value)
+        value = number
         if not math.isfinite(value):  # NaN, .inf, or a literal beyond float range (1e400)
             raise ConfigError(source, f"key '{key}' must be a finite number; got {value!r}")
         return value
@@ -183,7 +181,7 @@ def parse_override(item: str) -> tuple[str, Any]:
     key, raw = item.split("=", 1)
     try:
         value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, RecursionError):  # not YAML (or nested thousands deep): the text as given
         value = raw
     return key.strip(), value
 

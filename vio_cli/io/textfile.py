@@ -53,6 +53,9 @@ def parse_yaml_mapping(text: str, path: str | Path, error: type[InputError] = In
         mark = getattr(exc, "problem_mark", None)
         raise error(path, f"invalid YAML: {getattr(exc, 'problem', exc)}",
                     line=None if mark is None else mark.line + 1) from None
+    except RecursionError:
+        # PyYAML's parser recurses once per nesting level: thousands of nested [ or { exhaust the stack
+        raise error(path, "invalid YAML: nested too deeply") from None
     finally:
         if loader is not None:
             loader.dispose()
@@ -74,8 +77,13 @@ def yaml_number(value) -> float | None:
     like 2e-4 that PyYAML leaves a string), else None: true/false, quoted strings, lists, null are not."""
     if isinstance(value, bool):
         return None
-    if isinstance(value, (int, float)):
-        return float(value)
+    if isinstance(value, float):
+        return value
+    if isinstance(value, int):
+        try:
+            return float(value)
+        except OverflowError:  # an integer literal of hundreds of digits: beyond any range, said as such
+            return float("inf") if value > 0 else float("-inf")
     if isinstance(value, str) and _YAML11_MISSED_FLOAT.fullmatch(value.strip()):
         return float(value)
     return None
