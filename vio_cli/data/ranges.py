@@ -51,6 +51,15 @@ CLOCK_OFFSET_S = Range(-10, 10, unit="s")
 # focal lengths and principal points of real cameras, in pixels
 PIXELS = Range(-100_000, 100_000, unit="px")
 FOCAL_LENGTH_PX = Range(0, 100_000, lo_open=True, unit="px")
+# a sensor's offset from the body (IMU) frame, each coordinate of T_BS's translation: lever arms of real rigs
+# are centimetres to a few metres (a car's roof to its axle); far beyond it the units are wrong (mm)
+SENSOR_OFFSET_M = Range(-100, 100, unit="m")
+# bias estimates: beyond these no IMU is usable (a MEMS gyro's bias is below 0.1 rad/s, an accelerometer's
+# below 1 m/s^2)
+GYRO_BIAS_RAD_S = Range(-10, 10, unit="rad/s")
+ACC_BIAS_M_S2 = Range(-100, 100, unit="m/s^2")
+# the magnitude of a world gravity vector (the config keys imu.gravity: (0, 100] m/s^2)
+GRAVITY_M_S2 = Range(0, 100, lo_open=True, unit="m/s^2")
 # lens distortion coefficients (radial-tangential k1, k2, p1, p2; equidistant k1..k4): |k| of real lenses
 # is below 10
 DISTORTION = Range(-100, 100)

@@ -13,6 +13,7 @@ sensor's pose in the body frame (maps sensor coordinates to body coordinates).
 from __future__ import annotations
 
 import dataclasses
+import re
 import shutil
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from vio_cli.data.ranges import (
     MAX_GYRO_RAD_S,
     NOISE_DENSITY,
     PIXELS,
+    SENSOR_OFFSET_M,
     SENSOR_RATE_HZ,
     Range,
 )
@@ -245,13 +247,19 @@ def _matrix4(doc: dict, key: str, path: Path) -> np.ndarray:
         raise InputError(path, f"missing key '{key}'")
     node = doc[key]
     data = node.get("data") if isinstance(node, dict) else node
-    try:
-        M = np.asarray(data, dtype=float).reshape(4, 4)
-    except (TypeError, ValueError):
-        raise InputError(path, f"key '{key}' must be a 4x4 matrix (16 numbers, row-major)") from None
+    if isinstance(data, list) and data and all(isinstance(row, list) for row in data):
+        data = [x for row in data for x in row]  # four rows of four
+    # YAML numbers only, as every other sensor.yaml value: numpy would read '1' (quoted) as 1.0
+    numbers = [yaml_number(x) for x in data] if isinstance(data, list) else []
+    if len(numbers) != 16 or any(x is None for x in numbers):
+        raise InputError(path, f"key '{key}' must be a 4x4 matrix (16 numbers, row-major)")
+    M = np.array(numbers, dtype=float).reshape(4, 4)
     problem = rigid_transform_problem(M)
     if problem is not None:
         raise InputError(path, f"key '{key}' {problem}")
+    problem = SENSOR_OFFSET_M.problem(tuple(M[:3, 3]))
+    if problem is not None:
+        raise InputError(path, f"key '{key}' translation {problem}")
     return M
 
 
@@ -281,13 +289,19 @@ def read_imu_csv(path: str | Path) -> ImuSamples:
     if len(t) < 2:
         raise InputError(path, f"{len(t)} IMU sample: at least 2 are needed (an IMU runs at 100-1000 Hz)")
     check_sample_times(t, lines, Path(path), "IMU")
+    check_imu_values(rest, lines, Path(path))
+    return ImuSamples(t_ns=t, gyro=np.ascontiguousarray(rest[:, 0:3]), acc=np.ascontiguousarray(rest[:, 3:6]))
+
+
+def check_imu_values(values: np.ndarray, lines, path: Path) -> None:
+    """IMU rows' (gyro xyz, acc xyz) values within what any sensor measures: far beyond, the columns are in
+    other units (deg/s) or corrupt."""
     for name, first, limit, unit in (("gyro", 0, MAX_GYRO_RAD_S, "rad/s"), ("accelerometer", 3, MAX_ACC_M_S2, "m/s^2")):
-        over = np.abs(rest[:, first:first + 3]) > limit
+        over = np.abs(values[:, first:first + 3]) > limit
         if over.any():
             k, c = np.argwhere(over)[0]
-            raise InputError(path, f"{name} value {rest[k, first + c]:g} {unit} (column {first + c + 2}) is beyond "
+            raise InputError(path, f"{name} value {values[k, first + c]:g} {unit} (column {first + c + 2}) is beyond "
                                    f"any sensor's range ({limit:g} {unit}): other units or corrupt", line=int(lines[k]))
-    return ImuSamples(t_ns=t, gyro=np.ascontiguousarray(rest[:, 0:3]), acc=np.ascontiguousarray(rest[:, 3:6]))
 
 
 def check_sample_times(t: np.ndarray, lines, path: Path, what: str, gap_warning_s: float = 1.0) -> None:
@@ -360,6 +374,10 @@ def read_camera_sensor_yaml(path: str | Path) -> CameraSensor:
                         if "time_offset_s" in doc else 0.0)
 
 
+_INTEGER = re.compile(r"[-+]?[0-9]+")
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
+
+
 def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
     """A camera's data.csv (timestamp, file name in `images`)."""
     path = Path(path)
@@ -372,11 +390,12 @@ def read_camera_csv(path: str | Path, images: str | Path) -> CameraFrames:
         fields = [f.strip() for f in s.split(",")]
         if len(fields) != 2:
             raise InputError(path, f"expected 2 columns (timestamp, filename), found {len(fields)}", line=n)
-        try:
-            t.append(int(fields[0]))
-        except ValueError:
-            raise InputError(path, f"column 1 is not an integer timestamp: {fields[0]!r}", line=n) from None
-        if t[-1] <= (t[-2] if len(t) > 1 else -1):
+        # ASCII digits only (Python's int() also reads '1_000' and other scripts' digits), within int64
+        if not _INTEGER.fullmatch(fields[0]) or not _INT64_MIN <= int(fields[0]) <= _INT64_MAX:
+            raise InputError(path, f"column 1 is not an integer timestamp (int64 nanoseconds): {fields[0]!r}",
+                             line=n)
+        t.append(int(fields[0]))
+        if len(t) > 1 and t[-1] <= t[-2]:
             raise InputError(path, f"timestamp {t[-1]} is not after the previous one ({t[-2]})", line=n)
         names.append(fields[1])
         lines.append(n)

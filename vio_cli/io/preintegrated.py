@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from vio_cli.data import Preintegrated
+from vio_cli.data.ranges import ACC_BIAS_M_S2, GRAVITY_M_S2, GYRO_BIAS_RAD_S
 from vio_cli.io.atomic import atomic_savez
 from vio_cli.io.errors import InputError
 
@@ -34,6 +35,7 @@ FORMAT = "vio-preintegrated/1"
 _SHAPES = {"t_i_ns": (), "t_j_ns": (), "dt": (), "dR": (3, 3), "dv": (3,), "dp": (3,), "cov": (9, 9),
            "bias_gyro": (3,), "bias_acc": (3,), "dR_dbg": (3, 3), "dv_dbg": (3, 3), "dv_dba": (3, 3),
            "dp_dbg": (3, 3), "dp_dba": (3, 3), "num_samples": ()}
+_INTEGER_ARRAYS = ("t_i_ns", "t_j_ns", "num_samples")
 # shared arrays: their full shape
 _SHARED_SHAPES = {"gravity": (3,), "noise": (4,)}
 
@@ -64,6 +66,12 @@ def load_preintegrated(path: str | Path) -> Preintegrated:
     for name in list(_SHAPES) + list(_SHARED_SHAPES):
         if data[name].dtype.kind not in "fiu":
             raise InputError(path, f"array '{name}' is not numeric (dtype {data[name].dtype})")
+        if name in _INTEGER_ARRAYS and data[name].dtype.kind not in "iu":
+            # nanosecond times and sample counts are integers (a float64 time loses the nanoseconds)
+            raise InputError(path, f"array '{name}' must hold integers, has dtype {data[name].dtype}")
+        if data[name].dtype.kind == "f" and data[name].dtype.itemsize < 8:
+            # what the back end computes with (numpy's linear algebra refuses float16)
+            data[name] = data[name].astype(np.float64)
     if data["dt"].ndim != 1:
         raise InputError(path, f"array 'dt' must be one-dimensional, has shape {data['dt'].shape}")
     K = len(data["dt"])
@@ -78,6 +86,16 @@ def load_preintegrated(path: str | Path) -> Preintegrated:
         raise InputError(path, f"interval {k} has no positive duration")
     if np.any(data["noise"] <= 0):
         raise InputError(path, f"array 'noise' must be positive densities, got {data['noise'].tolist()}")
+    if np.any(data["num_samples"] < 2):
+        k = int(np.argmax(data["num_samples"] < 2))
+        raise InputError(path, f"interval {k} has {data['num_samples'][k]} IMU samples (num_samples): at least "
+                               f"its two ends are needed")
+    problem = GRAVITY_M_S2.problem(float(np.linalg.norm(data["gravity"])))
+    if problem is not None:
+        raise InputError(path, f"array 'gravity': its magnitude {problem}")
+    for name, rng in (("bias_gyro", GYRO_BIAS_RAD_S), ("bias_acc", ACC_BIAS_M_S2)):
+        if K and (problem := rng.problem(tuple(data[name].ravel().tolist()))) is not None:
+            raise InputError(path, f"array '{name}' {problem}")
     dR = data["dR"]
     orth = np.abs(dR @ np.swapaxes(dR, -1, -2) - np.eye(3)).max(axis=(1, 2)) if K else np.zeros(0)
     if np.any(orth > 1e-6) or np.any(np.linalg.det(dR) < 0):

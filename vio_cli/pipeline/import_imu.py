@@ -6,12 +6,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from vio_cli.data import ImuSamples
 from vio_cli.imu.streams import ImuStream, first_time_step_back, split_imu_streams
 from vio_cli.io.atomic import atomic_write_text
 from vio_cli.io.csvtable import read_numeric_table
 from vio_cli.io.errors import InputError
-from vio_cli.io.euroc import format_imu_csv
+from vio_cli.io.euroc import check_imu_values, check_sample_times, format_imu_csv
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,11 @@ def import_imu(in_path: str | Path, out_path: str | Path, keep: str = "with-grav
         raise InputError(in_path, f"the {keep} stream's timestamp {kept.samples.t_ns[k]} is not after its previous "
                                   f"one ({kept.samples.t_ns[k - 1]}): not two interleaved streams in time order",
                          line=line)
+    # what every reader of the written file would refuse (timestamps in ms or us, a gyro in deg/s), said now,
+    # naming the file as recorded
+    kept_lines = np.asarray(lines)[kept.rows]
+    check_sample_times(kept.samples.t_ns, kept_lines, in_path, "IMU")
+    check_imu_values(np.hstack([kept.samples.gyro, kept.samples.acc]), kept_lines, in_path)
     dropped = next((s for name, s in streams.items() if name != keep), None)
     atomic_write_text(out_path, format_imu_csv(kept.samples))
     return ImuImport(kept=kept, dropped=dropped, out_path=out_path)

@@ -18,6 +18,7 @@ from vio_cli.cli.common import (
 )
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import Range, load_config
+from vio_cli.data.ranges import ACC_BIAS_M_S2, GYRO_BIAS_RAD_S
 from vio_cli.imu.config import ImuConfig
 
 
@@ -42,8 +43,6 @@ def intervals_table(pre):
 
 # keyframe rates (Hz) and bias estimates: beyond these no IMU or vehicle is
 KEYFRAME_RATE = Range(0, 100_000, lo_open=True, unit="Hz")
-GYRO_BIAS = Range(-10, 10, unit="rad/s")
-ACC_BIAS = Range(-100, 100, unit="m/s^2")
 
 
 @click.command("preintegrate")
@@ -77,8 +76,8 @@ def command(dataset, keyframes_path, rate_hz, bias_gyro, bias_acc, bias_from_gro
         raise click.UsageError("give exactly one of --keyframes or --rate")
     if bias_from_groundtruth and (bias_gyro is not None or bias_acc is not None):
         raise click.UsageError("--bias-from-groundtruth cannot be combined with --bias-gyro/--bias-acc")
-    bg = parse_vector3(bias_gyro, "--bias-gyro", GYRO_BIAS) or (0.0, 0.0, 0.0)
-    ba = parse_vector3(bias_acc, "--bias-acc", ACC_BIAS) or (0.0, 0.0, 0.0)
+    bg = parse_vector3(bias_gyro, "--bias-gyro", GYRO_BIAS_RAD_S) or (0.0, 0.0, 0.0)
+    ba = parse_vector3(bias_acc, "--bias-acc", ACC_BIAS_M_S2) or (0.0, 0.0, 0.0)
     schedule = KeyframeSchedule(file=None if keyframes_path is None else Path(keyframes_path), rate_hz=rate_hz)
     with ProgressBars(console) as bars:
         cfg = load_config(ImuConfig, config_path, overrides)
