@@ -178,8 +178,9 @@ class BagDataset:
     def _reader(self):
         from rosbags.highlevel import AnyReader
 
-        reader = AnyReader([self.root], default_typestore=self._default_types)
         try:
+            # rosbags checks a ROS 2 folder's metadata.yaml already when the reader is made
+            reader = AnyReader([self.root], default_typestore=self._default_types)
             reader.open()
         except Exception as err:  # rosbags' reader, sqlite and mcap errors: a broken or truncated bag
             raise InputError(self.root, f"cannot read the bag (truncated or not a bag?): {err}") from None

@@ -98,9 +98,22 @@ def iter_frames(frames: FrameList, resolution: tuple[int, int], on_bad_image: st
     would not apply to it (that is a wrong dataset, not a glitch).
     """
     width, height = resolution
+    decoded = 0
     if frames.images is not None:
-        yield from _iter_stream(frames, width, height, on_bad_image, warn)
-        return
+        for frame in _iter_stream(frames, width, height, on_bad_image, warn):
+            decoded += 1
+            yield frame
+    else:
+        for frame in _iter_files(frames, width, height, on_bad_image, warn):
+            decoded += 1
+            yield frame
+    if not decoded and len(frames):
+        # every image skipped (--on-bad-image skip): nothing to track, and the frame list is what to look at
+        raise InputError(frames.data_csv, f"none of the {len(frames)} listed images could be read or decoded")
+
+
+def _iter_files(frames: FrameList, width: int, height: int, on_bad_image: str, warn: Warn | None) -> Iterator[Frame]:
+    """iter_frames on image files."""
     black: list[Path] = []
     for k, (t, path) in enumerate(zip(frames.t_ns, frames.paths)):
         if k == 0:

@@ -59,6 +59,8 @@ def _read_json_object(path: Path, what: str) -> dict:
         doc = json.loads(read_input_text(path))
     except json.JSONDecodeError as exc:
         raise InputError(path, f"invalid JSON: {exc.msg}", line=exc.lineno) from None
+    except RecursionError:  # json's decoder recurses once per nesting level
+        raise InputError(path, "invalid JSON: nested too deeply") from None
     if not isinstance(doc, dict):
         raise InputError(path, f"expected a JSON object (a {what} written by vio evaluate)")
     return doc

@@ -8,6 +8,7 @@ metrics.json below it is one sequence (a row), named by the folder that holds it
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,7 @@ class ReportEntry:
     sequence: str
     method: str
     metrics: dict  # one estimate's metrics (the per-label entry of metrics.json)
+    source: Path | None = None  # the metrics.json it was read from, for messages
 
 
 def _sequence_name(results_dir: Path, metrics_path: Path) -> str:
@@ -33,6 +35,9 @@ def _sequence_name(results_dir: Path, metrics_path: Path) -> str:
 
 
 def _estimates_of(doc: dict, path: Path) -> dict[str, dict]:
+    if "estimates" in doc and not isinstance(doc["estimates"], dict):
+        raise InputError(path, f"'estimates' is not a JSON object (label -> metrics) but a "
+                               f"{type(doc['estimates']).__name__}")
     if isinstance(doc.get("estimates"), dict) and doc["estimates"]:
         ests = doc["estimates"]
         bad = [k for k, m in ests.items() if not isinstance(m, dict)]
@@ -58,7 +63,7 @@ def gather_metrics(results_dirs: list[Path]) -> list[ReportEntry]:
             ests = _estimates_of(doc, path)
             for label, m in ests.items():
                 method = rd.name if len(ests) == 1 else (f"{rd.name}/{label}" if len(results_dirs) > 1 else label)
-                entries.append(ReportEntry(_sequence_name(rd, path), method, m))
+                entries.append(ReportEntry(_sequence_name(rd, path), method, m, path))
     return entries
 
 
@@ -108,12 +113,14 @@ def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[li
     sequences = list(dict.fromkeys(e.sequence for e in entries))
     cols = report_columns(lengths_m)
     header = ["sequence"] + [f"{meth}: {name}" if len(methods) > 1 else name for meth in methods for name, _ in cols]
-    by_key = {(e.sequence, e.method): e.metrics for e in entries}
+    by_key = {(e.sequence, e.method): e for e in entries}
     rows = []
     for seq in sequences:
         row = [seq]
         for meth in methods:
-            m = by_key.get((seq, meth))
+            entry = by_key.get((seq, meth))
+            m = None if entry is None else entry.metrics
+            source = None if entry is None else entry.source
             for name, get in cols:
                 try:
                     v = None if m is None else get(m)
@@ -123,7 +130,11 @@ def build_report(entries: list[ReportEntry], lengths_m: list[float]) -> tuple[li
                     row.append("-" if v is None else str(v))
                     continue
                 if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-                    raise InputError(None, f"{seq} ({meth}): metrics.json value for '{name}' is not a number: {v!r}")
+                    raise InputError(source, f"{seq} ({meth}): metrics.json value for '{name}' is not a number: {v!r}")
+                # errors and times: finite and not negative (JSON's NaN, Infinity and 1e400 parse as floats)
+                if v is not None and not 0 <= v < math.inf:
+                    raise InputError(source, f"{seq} ({meth}): metrics.json value for '{name}' must be a finite "
+                                             f"number >= 0, got {v!r}")
                 row.append("-" if v is None else f"{v:.4g}")
         rows.append(row)
     return header, rows
