@@ -71,6 +71,11 @@ def check_output_path(value: str | Path, kind: str, option: str = "-o") -> Path:
             raise InputError(text, "is a folder; give the output file's name")
     elif kind == "folder" and Path(text).exists() and not Path(text).is_dir():
         raise InputError(text, "exists and is not a folder")
+    if kind != "folder" and Path(text).exists() and not Path(text).is_file() and not Path(text).is_dir():
+        # outputs are renamed into place: that would replace a device (-o /dev/null), a fifo or a socket with
+        # a regular file, not write into it
+        raise InputError(text, "exists and is not a regular file (a device, fifo or socket); outputs are "
+                               "written to a new file renamed into place: give a file's name")
     return Path(text)
 
 
