@@ -357,8 +357,7 @@ def keyframe_times_at_rate(imu: ImuSamples, rate_hz: float, start_ns: int | None
     """
     if not rate_hz > 0 or not np.isfinite(rate_hz):
         raise ValueError(f"rate must be a positive number, got {rate_hz}")
-    period = int(round(1e9 / rate_hz))
-    if period < 1:
+    if 1e9 / rate_hz < 0.5:
         raise ValueError(f"rate {rate_hz} Hz is above 1 GHz: keyframe times are integer nanoseconds")
     t0, t1 = int(imu.t_ns[0]), int(imu.t_ns[-1])
     if start_ns is not None:
@@ -367,4 +366,6 @@ def keyframe_times_at_rate(imu: ImuSamples, rate_hz: float, start_ns: int | None
         t1 = min(t1, int(end_ns))
     if t1 < t0:
         return np.zeros(0, dtype=np.int64)
+    # a period longer than the span gives the first keyframe alone (and may not fit an int64: 1e-300 Hz)
+    period = int(round(1e9 / rate_hz)) if 1e9 / rate_hz <= t1 - t0 + 1 else t1 - t0 + 1
     return np.arange(t0, t1 + 1, period, dtype=np.int64)
