@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from vio_cli.config import load_config
-from vio_cli.io.atomic import atomic_write_text
+from vio_cli.io.atomic import atomic_write_text, check_output_dir
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.metrics import read_metrics_json
@@ -204,7 +204,9 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
         if out_abs == data_root or data_root in out_abs.parents and "mav0" in out_abs.relative_to(data_root).parts:
             # the stages' outputs (tracks.csv, ...) would land among the recording's own files
             raise InputError(out_dir, f"is inside the dataset {dataset}; write the results elsewhere")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    # nothing is created before the first stage has written its outputs (they make the folder): a dataset
+    # refused by the first stage leaves no empty OUT behind; a file in the way is refused now
+    check_output_dir(out_dir)
     forced = False
     result = RunResult(out_dir)
     names = [s.name for s in stages]
@@ -219,10 +221,11 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
             announce(f"[dim]{stage.name}: up to date, skipped[/dim]")
             result.outcomes.append(StageOutcome(stage.name, "skipped", "outputs newer than inputs and config"))
             continue
-        announce(f"[bold]{stage.name}[/bold]: running ({reason})")
         t0 = time.perf_counter()
         summary = execute(stage, hooks)
         atomic_write_text(_stamp(out_dir, stage), json.dumps(stage.params))
+        # said once the stage has run: a stage refusing its input prints its error line alone
+        announce(f"[bold]{stage.name}[/bold]: ran ({reason})")
         described = summary.describe() if hasattr(summary, "describe") else ""
         if described:
             announce(f"{stage.name}: {described}")

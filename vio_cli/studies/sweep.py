@@ -22,7 +22,8 @@ from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 from typing import Callable, Sequence
 
-from vio_cli.io.atomic import ensure_output_dir, write_files
+from vio_cli.io.atomic import check_output_dir, write_files
+from vio_cli.io.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,9 @@ def run_sweep(fn: Callable[..., bytes], items: Sequence[SweepItem], out_dir: str
     keys = [it.key for it in items]
     if len(set(keys)) != len(keys):
         raise ValueError("sweep item keys must be unique")
-    items_dir = ensure_output_dir(Path(out_dir) / "items")
+    # made by the first finished item (write_files): a sweep refused before any item ran (a Dask scheduler
+    # that does not answer) leaves no folder behind; a file in the way is refused now
+    items_dir = check_output_dir(Path(out_dir) / "items")
     result = SweepResult(items_dir)
     todo = []
     names = {it.key: item_file_name(fn, it, suffix) for it in items}
@@ -121,7 +124,12 @@ def _run_dask(fn, todo: list[SweepItem], scheduler: str, done) -> None:
     from distributed import Client
     from distributed import as_completed as dask_completed
 
-    with Client(scheduler, timeout="20s") as client:
+    try:
+        client = Client(scheduler, timeout="20s")
+    except (ValueError, OSError, TimeoutError) as exc:  # not an address (ValueError), or nobody answers there
+        raise InputError("--scheduler", f"cannot use the Dask scheduler {scheduler!r}: "
+                                        f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+    with client:
         # one task per item, named by it; a worker that dies has its tasks re-run by the scheduler, and a
         # task that raises is retried twice before it counts as failed
         futures = {client.submit(fn, *it.args, key=f"vio-sweep-{it.key}-{os.getpid()}", retries=2): it.key
