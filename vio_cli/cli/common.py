@@ -44,6 +44,15 @@ class Number(click.ParamType):
         return value
 
 
+class InputPath(click.Path):
+    """click.Path for an input, refusing an empty one: '' would be read as the current folder (Path(''))."""
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str) and value.strip() == "":
+            self.fail("the path is empty", param, ctx)
+        return super().convert(value, param, ctx)
+
+
 def config_number(config_class, key: str, integer: bool = False) -> Number:
     """The option type of config key `key` of `config_class`: its declared Range (one source for both)."""
     return Number(field_range(config_class, key), integer)

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import config_option, console, output_path, set_option
+from vio_cli.cli.common import InputPath, config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 
 
 @click.command("calibrate")
-@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
+@click.argument("dataset", type=InputPath())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", type=click.Path(dir_okay=False), default=None,
               callback=output_path("file"),
               help="Write the corrected cam0 sensor.yaml here (default: print it on stdout).")

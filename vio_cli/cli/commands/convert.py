@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import console, output_path
+from vio_cli.cli.common import InputPath, console, output_path
 from vio_cli.cli.progress import ProgressBars
 
 
 @click.command("convert")
-@click.argument("bag", type=click.Path())
+@click.argument("bag", type=InputPath())
 @click.option("-o", "--out", "out_dir", default=None, type=click.Path(), callback=output_path("any"),
               help="The dataset folder to write (must not exist yet, or be empty); with --to bag the bag "
                    "(default: BAG/trajectory.bag, or BAG/trajectory_<storage> for ROS 2).")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vio_cli.cli.common import choices, config_option, console, output_path, set_option
+from vio_cli.cli.common import InputPath, choices, config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import field_range, load_config
 from vio_cli.evaluation.config import EvaluateConfig
@@ -31,7 +31,7 @@ def _segments(value: str | None) -> dict:
 
 
 @click.command("evaluate")
-@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="ESTIMATE... GROUNDTRUTH")
+@click.argument("paths", nargs=-1, required=True, type=InputPath(path_type=Path), metavar="ESTIMATE... GROUNDTRUTH")
 @click.option("-o", "--outdir", type=click.Path(file_okay=False), default="evaluation",
               callback=output_path("folder"), show_default=True, help="Folder for metrics.json and the PNGs.")
 @click.option("--align", type=click.Choice(choices(EvaluateConfig, "align")), default=None,

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import config_number, console, output_path
+from vio_cli.cli.common import InputPath, config_number, console, output_path
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.imu.config import ImuConfig
 
 
 @click.command("import-imu")
-@click.argument("imu_csv", type=click.Path(dir_okay=False))
+@click.argument("imu_csv", type=InputPath(dir_okay=False))
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
               callback=output_path("file"),
               help="The imu0 data.csv to write (EuRoC columns, time order).")

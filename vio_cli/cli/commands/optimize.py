@@ -6,13 +6,13 @@ import click
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.solvers import solver_names
-from vio_cli.cli.common import choices, config_number, config_option, console, output_path, set_option
+from vio_cli.cli.common import InputPath, choices, config_number, config_option, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 
 
 @click.command("optimize")
-@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
+@click.argument("dataset", type=InputPath())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("--preintegrated", "preintegrated", required=True, type=click.Path(dir_okay=False),
               help="Preintegrated intervals (.npz from `vio preintegrate`) between the keyframes.")
 @click.option("--tracks", "tracks", required=True, type=click.Path(dir_okay=False),

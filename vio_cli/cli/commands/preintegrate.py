@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from vio_cli.cli.common import (
+    InputPath,
     Number,
     bag_source_options,
     config_option,
@@ -46,7 +47,7 @@ KEYFRAME_RATE = Range(0, 100_000, lo_open=True, unit="Hz")
 
 
 @click.command("preintegrate")
-@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
+@click.argument("dataset", type=InputPath())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("--keyframes", "keyframes_path", type=click.Path(dir_okay=False), default=None,
               help="Keyframe times: a tracks.csv (its distinct timestamps) or a file of integer ns timestamps, "
                    "one per line.")

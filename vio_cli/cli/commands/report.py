@@ -9,11 +9,11 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from vio_cli.cli.common import console, output_path
+from vio_cli.cli.common import InputPath, console, output_path
 
 
 @click.command("report")
-@click.argument("results_dirs", nargs=-1, required=True, type=click.Path(file_okay=False))
+@click.argument("results_dirs", nargs=-1, required=True, type=InputPath(file_okay=False))
 @click.option("--lengths", default="", metavar="L1,L2,...",
               help="Relative-error columns at these segment lengths in metres (default: the middle length).")
 @click.option("-o", "--out", "out_prefix", type=click.Path(dir_okay=False), default=None,

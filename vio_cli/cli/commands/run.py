@@ -8,7 +8,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from vio_cli.cli.common import bag_source_options, console, output_path, set_option
+from vio_cli.cli.common import InputPath, bag_source_options, console, output_path, set_option
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.pipeline.config import PipelineConfig
@@ -16,7 +16,7 @@ from vio_cli.pipeline.graph import STAGE_NAMES
 
 
 @click.command("run")
-@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
+@click.argument("dataset", type=InputPath())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
               callback=output_path("folder"),
               help="Output folder.")

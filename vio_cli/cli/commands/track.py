@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import click
 
-from vio_cli.cli.common import bag_source_options, choices, config_option, console, open_source, output_path, set_option
+from vio_cli.cli.common import (
+    InputPath,
+    bag_source_options,
+    choices,
+    config_option,
+    console,
+    open_source,
+    output_path,
+    set_option,
+)
 from vio_cli.cli.progress import ProgressBars
 from vio_cli.config import load_config
 from vio_cli.frontend.config import FrontendConfig, ImageConfig
 
 
 @click.command("track")
-@click.argument("dataset", type=click.Path())  # an ASL folder or a ROS bag (file or ROS 2 folder)
+@click.argument("dataset", type=InputPath())  # an ASL folder or a ROS bag (file or ROS 2 folder)
 @click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
               callback=output_path("file"),
               help="tracks.csv to write (frontend_stats.csv and frontend_timing.csv are written beside it).")
