@@ -214,17 +214,22 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
         if name not in names:
             why = "dataset has tracks.csv (--tracks)" if name == TRACK.name else "no ground truth in the dataset"
             result.outcomes.append(StageOutcome(name, "not applicable", why))
+    # a stage's lines are said once it has run (a skipped stage's with the next stage that runs, or at the
+    # end): a stage refusing its input prints its error line alone
+    said_later: list[str] = []
     for stage in stages:
         forced = forced or stage.name == from_stage
         reason = f"--from-stage {from_stage}" if forced else why_stale(out_dir, stage)
         if reason is None:
-            announce(f"[dim]{stage.name}: up to date, skipped[/dim]")
+            said_later.append(f"[dim]{stage.name}: up to date, skipped[/dim]")
             result.outcomes.append(StageOutcome(stage.name, "skipped", "outputs newer than inputs and config"))
             continue
         t0 = time.perf_counter()
         summary = execute(stage, hooks)
         atomic_write_text(_stamp(out_dir, stage), json.dumps(stage.params))
-        # said once the stage has run: a stage refusing its input prints its error line alone
+        for message in said_later:
+            announce(message)
+        said_later.clear()
         announce(f"[bold]{stage.name}[/bold]: ran ({reason})")
         described = summary.describe() if hasattr(summary, "describe") else ""
         if described:
@@ -234,4 +239,6 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
     metrics = out_dir / EVALUATE.target
     if metrics.is_file():
         result.metrics = read_metrics_json(metrics)
+    for message in said_later:
+        announce(message)
     return result
