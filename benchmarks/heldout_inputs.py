@@ -2569,6 +2569,99 @@ def cases() -> list[Case]:
         ("st.yaml", "c.yaml"),
     )
 
+    # ---------------- a command's own earlier outputs as inputs, empty option values
+    f = "outputs-as-inputs"
+
+    def opt_edit(fn, command=EVAL):
+        def setup(d):
+            copy_ds(d)
+            copy_opt(d)
+            fn(d)
+            return list(command[0]), list(command[1])
+        return setup
+
+    add(f, "evaluate: timing.csv update_ms NaN", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "nan")),
+        ("refuse",), ("timing.csv",))
+    add(f, "evaluate: timing.csv update_ms negative", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "-4")),
+        ("refuse",), ("timing.csv",))
+    add(f, "evaluate: timing.csv a word", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 1, "soon")),
+        ("refuse",), ("timing.csv",))
+    add(f, "evaluate: timing.csv initialisation_s nan", opt_edit(lambda d: edit(
+        d, "opt/timing.csv", lambda t: t.replace("# initialisation_s: ", "# initialisation_s: nan #"))),
+        ("refuse", "accept"), ("timing.csv",))
+    add(f, "evaluate: run.yaml invalid YAML", opt_edit(lambda d: (d / "opt/run.yaml").write_text("a: [\n")),
+        ("refuse",), ("run.yaml",))
+    add(f, "evaluate: run.yaml a list", opt_edit(lambda d: (d / "opt/run.yaml").write_text("- 1\n")),
+        ("refuse",), ("run.yaml",))
+    add(f, "evaluate: run.yaml nested 20000 deep", opt_edit(lambda d: (d / "opt/run.yaml").write_text(
+        "initial_state: " + "[" * 20000 + "]" * 20000 + "\n")), ("refuse",), ("run.yaml",))
+    add(f, "evaluate: run.yaml initial_state a string", opt_edit(lambda d: edit(
+        d, "opt/run.yaml", lambda t: t + "\ninitial_state_x: 1\n" if "initial_state:" not in t else
+        t.replace("initial_state:", "initial_state: broken\nold_initial_state:", 1))), ("refuse", "accept"),
+        ("run.yaml",))
+    add(f, "evaluate: trajectory_newest.tum NaN", opt_edit(lambda d: edit_lines(
+        d, "opt/trajectory_newest.tum", lambda ls: ls[:3] + [" ".join(ls[3].split()[:1] + ["nan"] + ls[3].split()[2:])]
+        + ls[4:])), ("refuse",), ("trajectory_newest.tum",))
+    add(f, "evaluate: states.csv missing a column", opt_edit(lambda d: edit_lines(
+        d, "opt/states.csv", lambda ls: [ls[0]] + [x.rsplit(",", 1)[0] for x in ls[1:]])), ("refuse",), ("states.csv",))
+    add(f, "evaluate: covariance.csv 30 entries", opt_edit(lambda d: edit_lines(
+        d, "opt/covariance.csv", lambda ls: [ls[0]] + [",".join(x.split(",")[:31]) for x in ls[1:]])), ("refuse",),
+        ("covariance.csv",))
+    add(f, "convert --to bag: states.csv missing", lambda d: (copy_opt(d), (d / "opt/states.csv").unlink(),
+                                                              (["convert", "opt", "--to", "bag", "-o", "t.bag"],
+                                                               ["t.bag"]))[-1], ("refuse", "accept"),
+        ("states.csv", "opt"))
+
+    def run_then(fn):
+        def setup(d):
+            copy_ds(d)
+            res = run_in_process(["run", "ds", "-o", "r", "--tracks", "--set", "init=groundtruth"], d)
+            if res.code != 0:
+                raise RuntimeError(f"vio run failed while setting up: {res.crashed or res.stderr}")
+            fn(d)
+            return ["run", "ds", "-o", "r", "--tracks", "--set", "init=groundtruth"], ["r"]
+        return setup
+
+    add(f, "run again: a stage stamp of garbage", run_then(lambda d: [
+        p.write_text("\x00{not json") for p in (d / "r/.vio-run").glob("*")]), ("accept", "refuse", "warn"),
+        (".vio-run",))
+    add(f, "run again: preintegrated.npz truncated", run_then(lambda d: edit_bytes(
+        d, "r/preintegrated.npz", lambda b: b[:100])), ("accept", "refuse"), ("preintegrated.npz",))
+    add(f, "run again: metrics.json of garbage", run_then(lambda d: (d / "r/evaluation/metrics.json").write_text("{")),
+        ("accept", "refuse"), ("metrics.json",))
+    add(f, "run again: trajectory.tum a folder", run_then(lambda d: ((d / "r/trajectory.tum").unlink(),
+                                                                     (d / "r/trajectory.tum").mkdir())),
+        ("refuse",), ("trajectory.tum",))
+    for argv, option in [
+        (["preintegrate", "ds", "--keyframes", "", "-o", "o.npz"], "--keyframes"),
+        (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", "", "-o", "out"], "--tracks"),
+        (["optimize", "ds", "--preintegrated", "", "--tracks", TRACKS, "-o", "out"], "--preintegrated"),
+        (["preintegrate", "", "--rate", "4", "-o", "o.npz"], "DATASET"),
+        (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", TRACKS, "-o", "out", "--config", ""], "--config"),
+        (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", TRACKS, "-o", "out", "--set", ""], "--set"),
+        (["evaluate", "opt", "ds", "-o", "ev", "--labels", ""], "--labels"),
+        (["evaluate", "", "ds", "-o", "ev"], "ESTIMATE"),
+        (["track", "ds", "-o", "t.csv", "--debug-images", ""], "--debug-images"),
+        (["simulate", "-o", "s", "--from", ""], "--from"),
+        (["convert", "", "-o", "c"], "BAG"),
+        (["import-imu", "", "-o", "i.csv"], "IMU_CSV"),
+        (["report", "", "-o", "rep"], "RESULTS"),
+    ]:
+        add(f, f"empty value for {option}: vio {argv[0]}", opt_case(argv, [], ("ds", "pre", "opt")),
+            ("refuse",), (option, "''", "empty", "not found", "no such"))
+    add(f, "track --set image.stride=0", with_set(TRACK, "image.stride=0", images=True),
+        ("refuse",), ("image.stride",))
+    add(f, "preintegrate --bias-from-groundtruth, ground truth covering half", ds_then(
+        (PRE[0] + ["--bias-from-groundtruth"], PRE[1]), extra=[lambda d: edit_lines(d, GT, lambda ls: ls[:300])]),
+        ("refuse", "accept", "warn"), ("state_groundtruth_estimate0", "data.csv"))
+    add(f, "simulate over an earlier output whose simulation.yaml is broken", lambda d: (
+        shutil.copytree(BASE / "sim", d / "sim"), (d / "sim/simulation.yaml").write_text("a: [\n"),
+        (["simulate", "-o", "sim", "--duration", "1"], ["sim"]))[-1], ("refuse", "accept"), ("simulation.yaml", "sim"))
+    add(f, "simulate --config with an unknown key", lambda d: ((d / "c.yaml").write_text("imu:\n  rate: 200\n"),
+                                                               (["simulate", "-o", "s", "--config", "c.yaml"], []))[-1],
+        ("refuse",), ("c.yaml",))
+    add(f, "calibrate --config a list", with_cfg(CAL, "- 1\n", images=True), ("refuse",), ("c.yaml",))
+
     # ---------------- signals: one line, 128 + the signal, nothing left behind
     f = "signals"
     add(

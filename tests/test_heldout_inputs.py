@@ -1,7 +1,7 @@
 """The held-out hostile inputs that broke issue 17's promises (benchmarks/heldout_inputs.py, written apart from
 tests/test_fuzz_inputs.py), each held to them now: a refusal is exit 2 and one `vio CMD: error:` line naming
 the file or option, no traceback, nothing new or changed in the case's folder; an accepted odd input writes
-only the documented outputs. `python benchmarks/heldout_inputs.py` runs all 459 cases."""
+only the documented outputs. `python benchmarks/heldout_inputs.py` runs all 493 cases."""
 
 from __future__ import annotations
 
@@ -48,6 +48,14 @@ FIXED = [
     ("more-inputs", "config: --set value nested 20000 deep"),
     ("more-inputs", "config: file nested 20000 deep"),
     ("more-inputs", "report: metrics.json update time negative"),
+    ("outputs-as-inputs", "evaluate: run.yaml nested 20000 deep"),
+    ("outputs-as-inputs", "run again: preintegrated.npz truncated"),
+    ("outputs-as-inputs", "run again: metrics.json of garbage"),
+    ("outputs-as-inputs", "run again: trajectory.tum a folder"),
+    ("outputs-as-inputs", "empty value for DATASET: vio preintegrate"),
+    ("outputs-as-inputs", "empty value for ESTIMATE: vio evaluate"),
+    ("outputs-as-inputs", "empty value for BAG: vio convert"),
+    ("outputs-as-inputs", "empty value for RESULTS: vio report"),
     # accepted before, and must stay so (the T_BS check made stricter for the quoted-strings case)
     ("more-inputs", "sensor.yaml: T_BS as nested 4x4 rows"),
 ]
