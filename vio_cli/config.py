@@ -126,6 +126,12 @@ def _build(cls: type[T], data: dict, source: str, prefix: str = "") -> T:
     for name in fields:
         if name in data:
             kwargs[name] = _coerce(data[name], hints[name], prefix + name, source)
+            value = kwargs[name]
+            if (hints[name] is int and "range" not in fields[name].metadata
+                    and not -(2**63) <= value < 2**63):
+                # an integer key without a range of its own: at least what numpy, OpenCV and GTSAM can hold
+                raise ConfigError(source, f"key '{prefix}{name}' must be an integer within int64; got one of "
+                                          f"{len(str(abs(value)))} digits")
     try:
         obj = cls(**kwargs)
     except TypeError as exc:

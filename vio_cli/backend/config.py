@@ -230,7 +230,7 @@ class Isam2Config:
     # relinearize_skip updates: checking at every update relinearises much of the trajectory each step
     # (all of it keeps moving slightly), for a few per cent of accuracy (benchmarks/bench_optimize.py)
     relinearize_threshold: RelinearizeThresholds = field(default_factory=RelinearizeThresholds)
-    relinearize_skip: int = 10
+    relinearize_skip: int = bounded(10, 1, 100_000)  # GTSAM holds it in a C int
     # only the keyframes of the last this many seconds are relinearised (older ones keep their
     # linearisation point; their estimates still move): relinearising a keyframe makes iSAM2
     # re-eliminate every clique from it to the root, i.e. all keyframes since, so a window bounds the

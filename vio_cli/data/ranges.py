@@ -25,6 +25,8 @@ class Range:
         for x in (value if isinstance(value, (tuple, list)) else (value,)):
             if x is None:
                 continue
+            if isinstance(x, int) and not isinstance(x, bool) and abs(x) > 1e300:  # beyond every range (and float)
+                return f"must be in {self}, got an integer of {len(str(abs(x)))} digits"
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
                 return f"must be a finite number in {self}, got {x!r}"
             below = self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo)

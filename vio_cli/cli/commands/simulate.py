@@ -36,7 +36,8 @@ def _stage_progress(bars: ProgressBars, name: str):
 @set_option
 @click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=0, show_default=True,
               help="Noise realisation (bit-for-bit reproducible).")
-@click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
+# as vio paper's --runs: beyond that many realisations the list of runs alone exhausts the memory
+@click.option("--runs", type=click.IntRange(min=1, max=1_000_000), default=1, show_default=True,
               help="Monte Carlo realisations: OUTDIR/run_000 ... with seeds SEED, SEED+1, ...")
 @click.option("--render", is_flag=True, help="Also render grayscale PNGs of the textured room (mav0/cam0/data/).")
 @click.option("--duration", type=config_number(SimulationConfig, "trajectory.max_duration_s"), default=None,
