@@ -22,8 +22,6 @@ prints, per family, how many cases were refused cleanly / accepted / broken, the
 with its command and stderr. tests/test_heldout_inputs.py runs the cases that were broken here.
 """
 
-from __future__ import annotations
-
 import argparse
 import hashlib
 import json
@@ -2578,39 +2576,121 @@ def cases() -> list[Case]:
             copy_opt(d)
             fn(d)
             return list(command[0]), list(command[1])
+
         return setup
 
-    add(f, "evaluate: timing.csv update_ms NaN", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "nan")),
-        ("refuse",), ("timing.csv",))
-    add(f, "evaluate: timing.csv update_ms negative", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "-4")),
-        ("refuse",), ("timing.csv",))
-    add(f, "evaluate: timing.csv a word", opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 1, "soon")),
-        ("refuse",), ("timing.csv",))
-    add(f, "evaluate: timing.csv initialisation_s nan", opt_edit(lambda d: edit(
-        d, "opt/timing.csv", lambda t: t.replace("# initialisation_s: ", "# initialisation_s: nan #"))),
-        ("refuse", "accept"), ("timing.csv",))
-    add(f, "evaluate: run.yaml invalid YAML", opt_edit(lambda d: (d / "opt/run.yaml").write_text("a: [\n")),
-        ("refuse",), ("run.yaml",))
-    add(f, "evaluate: run.yaml a list", opt_edit(lambda d: (d / "opt/run.yaml").write_text("- 1\n")),
-        ("refuse",), ("run.yaml",))
-    add(f, "evaluate: run.yaml nested 20000 deep", opt_edit(lambda d: (d / "opt/run.yaml").write_text(
-        "initial_state: " + "[" * 20000 + "]" * 20000 + "\n")), ("refuse",), ("run.yaml",))
-    add(f, "evaluate: run.yaml initial_state a string", opt_edit(lambda d: edit(
-        d, "opt/run.yaml", lambda t: t + "\ninitial_state_x: 1\n" if "initial_state:" not in t else
-        t.replace("initial_state:", "initial_state: broken\nold_initial_state:", 1))), ("refuse", "accept"),
-        ("run.yaml",))
-    add(f, "evaluate: trajectory_newest.tum NaN", opt_edit(lambda d: edit_lines(
-        d, "opt/trajectory_newest.tum", lambda ls: ls[:3] + [" ".join(ls[3].split()[:1] + ["nan"] + ls[3].split()[2:])]
-        + ls[4:])), ("refuse",), ("trajectory_newest.tum",))
-    add(f, "evaluate: states.csv missing a column", opt_edit(lambda d: edit_lines(
-        d, "opt/states.csv", lambda ls: [ls[0]] + [x.rsplit(",", 1)[0] for x in ls[1:]])), ("refuse",), ("states.csv",))
-    add(f, "evaluate: covariance.csv 30 entries", opt_edit(lambda d: edit_lines(
-        d, "opt/covariance.csv", lambda ls: [ls[0]] + [",".join(x.split(",")[:31]) for x in ls[1:]])), ("refuse",),
-        ("covariance.csv",))
-    add(f, "convert --to bag: states.csv missing", lambda d: (copy_opt(d), (d / "opt/states.csv").unlink(),
-                                                              (["convert", "opt", "--to", "bag", "-o", "t.bag"],
-                                                               ["t.bag"]))[-1], ("refuse", "accept"),
-        ("states.csv", "opt"))
+    add(
+        f,
+        "evaluate: timing.csv update_ms NaN",
+        opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "nan")),
+        ("refuse",),
+        ("timing.csv",),
+    )
+    add(
+        f,
+        "evaluate: timing.csv update_ms negative",
+        opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 3, "-4")),
+        ("refuse",),
+        ("timing.csv",),
+    )
+    add(
+        f,
+        "evaluate: timing.csv a word",
+        opt_edit(lambda d: edit_row(d, "opt/timing.csv", 3, 1, "soon")),
+        ("refuse",),
+        ("timing.csv",),
+    )
+    add(
+        f,
+        "evaluate: timing.csv initialisation_s nan",
+        opt_edit(
+            lambda d: edit(
+                d, "opt/timing.csv", lambda t: t.replace("# initialisation_s: ", "# initialisation_s: nan #")
+            )
+        ),
+        ("refuse", "accept"),
+        ("timing.csv",),
+    )
+    add(
+        f,
+        "evaluate: run.yaml invalid YAML",
+        opt_edit(lambda d: (d / "opt/run.yaml").write_text("a: [\n")),
+        ("refuse",),
+        ("run.yaml",),
+    )
+    add(
+        f,
+        "evaluate: run.yaml a list",
+        opt_edit(lambda d: (d / "opt/run.yaml").write_text("- 1\n")),
+        ("refuse",),
+        ("run.yaml",),
+    )
+    add(
+        f,
+        "evaluate: run.yaml nested 20000 deep",
+        opt_edit(lambda d: (d / "opt/run.yaml").write_text("initial_state: " + "[" * 20000 + "]" * 20000 + "\n")),
+        ("refuse",),
+        ("run.yaml",),
+    )
+    add(
+        f,
+        "evaluate: run.yaml initial_state a string",
+        opt_edit(
+            lambda d: edit(
+                d,
+                "opt/run.yaml",
+                lambda t: (
+                    t + "\ninitial_state_x: 1\n"
+                    if "initial_state:" not in t
+                    else t.replace("initial_state:", "initial_state: broken\nold_initial_state:", 1)
+                ),
+            )
+        ),
+        ("refuse", "accept"),
+        ("run.yaml",),
+    )
+    add(
+        f,
+        "evaluate: trajectory_newest.tum NaN",
+        opt_edit(
+            lambda d: edit_lines(
+                d,
+                "opt/trajectory_newest.tum",
+                lambda ls: ls[:3] + [" ".join(ls[3].split()[:1] + ["nan"] + ls[3].split()[2:])] + ls[4:],
+            )
+        ),
+        ("refuse",),
+        ("trajectory_newest.tum",),
+    )
+    add(
+        f,
+        "evaluate: states.csv missing a column",
+        opt_edit(lambda d: edit_lines(d, "opt/states.csv", lambda ls: [ls[0]] + [x.rsplit(",", 1)[0] for x in ls[1:]])),
+        ("refuse",),
+        ("states.csv",),
+    )
+    add(
+        f,
+        "evaluate: covariance.csv 30 entries",
+        opt_edit(
+            lambda d: edit_lines(
+                d, "opt/covariance.csv", lambda ls: [ls[0]] + [",".join(x.split(",")[:31]) for x in ls[1:]]
+            )
+        ),
+        ("refuse",),
+        ("covariance.csv",),
+    )
+    add(
+        f,
+        "convert --to bag: states.csv missing",
+        lambda d: (
+            copy_opt(d),
+            (d / "opt/states.csv").unlink(),
+            (["convert", "opt", "--to", "bag", "-o", "t.bag"], ["t.bag"]),
+        )[-1],
+        ("refuse", "accept"),
+        ("states.csv", "opt"),
+    )
 
     def run_then(fn):
         def setup(d):
@@ -2620,18 +2700,37 @@ def cases() -> list[Case]:
                 raise RuntimeError(f"vio run failed while setting up: {res.crashed or res.stderr}")
             fn(d)
             return ["run", "ds", "-o", "r", "--tracks", "--set", "init=groundtruth"], ["r"]
+
         return setup
 
-    add(f, "run again: a stage stamp of garbage", run_then(lambda d: [
-        p.write_text("\x00{not json") for p in (d / "r/.vio-run").glob("*")]), ("accept", "refuse", "warn"),
-        (".vio-run",))
-    add(f, "run again: preintegrated.npz truncated", run_then(lambda d: edit_bytes(
-        d, "r/preintegrated.npz", lambda b: b[:100])), ("accept", "refuse"), ("preintegrated.npz",))
-    add(f, "run again: metrics.json of garbage", run_then(lambda d: (d / "r/evaluation/metrics.json").write_text("{")),
-        ("accept", "refuse"), ("metrics.json",))
-    add(f, "run again: trajectory.tum a folder", run_then(lambda d: ((d / "r/trajectory.tum").unlink(),
-                                                                     (d / "r/trajectory.tum").mkdir())),
-        ("refuse",), ("trajectory.tum",))
+    add(
+        f,
+        "run again: a stage stamp of garbage",
+        run_then(lambda d: [p.write_text("\x00{not json") for p in (d / "r/.vio-run").glob("*")]),
+        ("accept", "refuse", "warn"),
+        (".vio-run",),
+    )
+    add(
+        f,
+        "run again: preintegrated.npz truncated",
+        run_then(lambda d: edit_bytes(d, "r/preintegrated.npz", lambda b: b[:100])),
+        ("accept", "refuse"),
+        ("preintegrated.npz",),
+    )
+    add(
+        f,
+        "run again: metrics.json of garbage",
+        run_then(lambda d: (d / "r/evaluation/metrics.json").write_text("{")),
+        ("accept", "refuse"),
+        ("metrics.json",),
+    )
+    add(
+        f,
+        "run again: trajectory.tum a folder",
+        run_then(lambda d: ((d / "r/trajectory.tum").unlink(), (d / "r/trajectory.tum").mkdir())),
+        ("refuse",),
+        ("trajectory.tum",),
+    )
     for argv, option in [
         (["preintegrate", "ds", "--keyframes", "", "-o", "o.npz"], "--keyframes"),
         (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", "", "-o", "out"], "--tracks"),
@@ -2647,20 +2746,110 @@ def cases() -> list[Case]:
         (["import-imu", "", "-o", "i.csv"], "IMU_CSV"),
         (["report", "", "-o", "rep"], "RESULTS"),
     ]:
-        add(f, f"empty value for {option}: vio {argv[0]}", opt_case(argv, [], ("ds", "pre", "opt")),
-            ("refuse",), (option, "''", "empty", "not found", "no such"))
-    add(f, "track --set image.stride=0", with_set(TRACK, "image.stride=0", images=True),
-        ("refuse",), ("image.stride",))
-    add(f, "preintegrate --bias-from-groundtruth, ground truth covering half", ds_then(
-        (PRE[0] + ["--bias-from-groundtruth"], PRE[1]), extra=[lambda d: edit_lines(d, GT, lambda ls: ls[:300])]),
-        ("refuse", "accept", "warn"), ("state_groundtruth_estimate0", "data.csv"))
-    add(f, "simulate over an earlier output whose simulation.yaml is broken", lambda d: (
-        shutil.copytree(BASE / "sim", d / "sim"), (d / "sim/simulation.yaml").write_text("a: [\n"),
-        (["simulate", "-o", "sim", "--duration", "1"], ["sim"]))[-1], ("refuse", "accept"), ("simulation.yaml", "sim"))
-    add(f, "simulate --config with an unknown key", lambda d: ((d / "c.yaml").write_text("imu:\n  rate: 200\n"),
-                                                               (["simulate", "-o", "s", "--config", "c.yaml"], []))[-1],
-        ("refuse",), ("c.yaml",))
+        add(
+            f,
+            f"empty value for {option}: vio {argv[0]}",
+            opt_case(argv, [], ("ds", "pre", "opt")),
+            ("refuse",),
+            (option, "''", "empty", "not found", "no such"),
+        )
+    add(f, "track --set image.stride=0", with_set(TRACK, "image.stride=0", images=True), ("refuse",), ("image.stride",))
+    add(
+        f,
+        "preintegrate --bias-from-groundtruth, ground truth covering half",
+        ds_then(
+            (PRE[0] + ["--bias-from-groundtruth"], PRE[1]), extra=[lambda d: edit_lines(d, GT, lambda ls: ls[:300])]
+        ),
+        ("refuse", "accept", "warn"),
+        ("state_groundtruth_estimate0", "data.csv"),
+    )
+    add(
+        f,
+        "simulate over an earlier output whose simulation.yaml is broken",
+        lambda d: (
+            shutil.copytree(BASE / "sim", d / "sim"),
+            (d / "sim/simulation.yaml").write_text("a: [\n"),
+            (["simulate", "-o", "sim", "--duration", "1"], ["sim"]),
+        )[-1],
+        ("refuse", "accept"),
+        ("simulation.yaml", "sim"),
+    )
+    add(
+        f,
+        "simulate --config with an unknown key",
+        lambda d: (
+            (d / "c.yaml").write_text("imu:\n  rate: 200\n"),
+            (["simulate", "-o", "s", "--config", "c.yaml"], []),
+        )[-1],
+        ("refuse",),
+        ("c.yaml",),
+    )
     add(f, "calibrate --config a list", with_cfg(CAL, "- 1\n", images=True), ("refuse",), ("c.yaml",))
+
+    # ---------------- integers of hundreds of digits, where integers go
+    f = "huge-integers"
+    huge = "9" * 400
+    add(f, "simulate --seed of 400 digits", opt_case(["simulate", "-o", "s", "--seed", huge]), ("refuse",), ("--seed",))
+    add(f, "simulate --runs of 400 digits", opt_case(["simulate", "-o", "s", "--runs", huge]), ("refuse",), ("--runs",))
+    add(
+        f,
+        "track --set detection.max_features of 400 digits",
+        with_set(TRACK, f"detection.max_features={huge}", images=True),
+        ("refuse",),
+        ("detection.max_features",),
+    )
+    add(
+        f,
+        "simulate --set of an integer key, 400 digits",
+        opt_case(["simulate", "-o", "s", "--set", f"camera.max_observations_per_frame={huge}"]),
+        ("refuse",),
+        ("camera.max_observations_per_frame",),
+    )
+    add(
+        f,
+        "optimize config: an integer key of 400 digits",
+        with_cfg(OPT, f"isam2:\n  relinearize_skip: {huge}\n"),
+        ("refuse",),
+        ("c.yaml",),
+    )
+    add(
+        f,
+        "paper --workers of 400 digits",
+        opt_case(["paper", "fig9", "-o", "p", "--quick", "--workers", huge]),
+        ("refuse",),
+        ("--workers",),
+    )
+    add(
+        f,
+        "convert --png-compression of 400 digits",
+        opt_case(["convert", "x.bag", "-o", "c", "--png-compression", huge]),
+        ("refuse",),
+        ("--png-compression",),
+    )
+    add(
+        f,
+        "tracks.csv: feature id of 400 digits",
+        ds_then(OPT, extra=[lambda d: edit_row(d, TRACKS, 5, 1, huge)]),
+        ("refuse",),
+        ("tracks.csv",),
+    )
+    add(
+        f,
+        "IMU: timestamp of 400 digits",
+        ds_then(PRE, extra=[lambda d: edit_row(d, IMU, 5, 0, huge)]),
+        ("refuse",),
+        imu_names,
+    )
+    add(
+        f,
+        "sensor.yaml: resolution of 400 digits",
+        ds_then(
+            TRACK, images=True, extra=[lambda d: set_yaml_key(d, CAM_YAML, "resolution", f"resolution: [{huge}, 240]")]
+        ),
+        ("refuse",),
+        cam_y,
+    )
+    add(f, "keyframes file: a timestamp of 400 digits", kf(f"1600000000000000000\n{huge}\n"), ("refuse",), ("kf.txt",))
 
     # ---------------- signals: one line, 128 + the signal, nothing left behind
     f = "signals"

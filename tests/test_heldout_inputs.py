@@ -1,7 +1,7 @@
 """The held-out hostile inputs that broke issue 17's promises (benchmarks/heldout_inputs.py, written apart from
 tests/test_fuzz_inputs.py), each held to them now: a refusal is exit 2 and one `vio CMD: error:` line naming
 the file or option, no traceback, nothing new or changed in the case's folder; an accepted odd input writes
-only the documented outputs. `python benchmarks/heldout_inputs.py` runs all 493 cases."""
+only the documented outputs. `python benchmarks/heldout_inputs.py` runs all 504 cases."""
 
 from __future__ import annotations
 
@@ -56,6 +56,10 @@ FIXED = [
     ("outputs-as-inputs", "empty value for ESTIMATE: vio evaluate"),
     ("outputs-as-inputs", "empty value for BAG: vio convert"),
     ("outputs-as-inputs", "empty value for RESULTS: vio report"),
+    ("huge-integers", "simulate --runs of 400 digits"),  # before: a MemoryError, or the OOM killer
+    ("huge-integers", "track --set detection.max_features of 400 digits"),
+    ("huge-integers", "simulate --set of an integer key, 400 digits"),
+    ("huge-integers", "optimize config: an integer key of 400 digits"),
     # accepted before, and must stay so (the T_BS check made stricter for the quoted-strings case)
     ("more-inputs", "sensor.yaml: T_BS as nested 4x4 rows"),
 ]
