@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from vio_cli.config import load_config
-from vio_cli.io.atomic import atomic_write_text
+from vio_cli.io.atomic import atomic_write_text, check_output_dir
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import InputError
 from vio_cli.io.metrics import read_metrics_json
@@ -204,7 +204,9 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
         if out_abs == data_root or data_root in out_abs.parents and "mav0" in out_abs.relative_to(data_root).parts:
             # the stages' outputs (tracks.csv, ...) would land among the recording's own files
             raise InputError(out_dir, f"is inside the dataset {dataset}; write the results elsewhere")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    # nothing is created before the first stage has written its outputs (they make the folder): a dataset
+    # refused by the first stage leaves no empty OUT behind; a file in the way is refused now
+    check_output_dir(out_dir)
     forced = False
     result = RunResult(out_dir)
     names = [s.name for s in stages]
@@ -212,17 +214,23 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
         if name not in names:
             why = "dataset has tracks.csv (--tracks)" if name == TRACK.name else "no ground truth in the dataset"
             result.outcomes.append(StageOutcome(name, "not applicable", why))
+    # a stage's lines are said once it has run (a skipped stage's with the next stage that runs, or at the
+    # end): a stage refusing its input prints its error line alone
+    said_later: list[str] = []
     for stage in stages:
         forced = forced or stage.name == from_stage
         reason = f"--from-stage {from_stage}" if forced else why_stale(out_dir, stage)
         if reason is None:
-            announce(f"[dim]{stage.name}: up to date, skipped[/dim]")
+            said_later.append(f"[dim]{stage.name}: up to date, skipped[/dim]")
             result.outcomes.append(StageOutcome(stage.name, "skipped", "outputs newer than inputs and config"))
             continue
-        announce(f"[bold]{stage.name}[/bold]: running ({reason})")
         t0 = time.perf_counter()
         summary = execute(stage, hooks)
         atomic_write_text(_stamp(out_dir, stage), json.dumps(stage.params))
+        for message in said_later:
+            announce(message)
+        said_later.clear()
+        announce(f"[bold]{stage.name}[/bold]: ran ({reason})")
         described = summary.describe() if hasattr(summary, "describe") else ""
         if described:
             announce(f"{stage.name}: {described}")
@@ -231,4 +239,6 @@ def run_pipeline(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Pat
     metrics = out_dir / EVALUATE.target
     if metrics.is_file():
         result.metrics = read_metrics_json(metrics)
+    for message in said_later:
+        announce(message)
     return result
