@@ -65,7 +65,8 @@ def build_base(root: Path, in_process: bool = False) -> Path:
 
     vio("simulate", "-o", "sim", "--duration", "3", "--render", "--seed", "0")
     vio("preintegrate", "sim", "--keyframes", "sim/tracks.csv", "-o", "pre.npz")
-    vio("optimize", "sim", "--preintegrated", "pre.npz", "--tracks", "sim/tracks.csv", "-o", "opt")
+    # from the ground truth: a 3 s clip is too short for the sensors' own start (init auto)
+    vio("optimize", "sim", "--preintegrated", "pre.npz", "--tracks", "sim/tracks.csv", "-o", "opt", "--init", "groundtruth")
     vio("evaluate", "opt", "sim", "-o", "ev")
     return root
 
@@ -263,7 +264,9 @@ def drop_yaml_key(d: Path, rel: str, key: str) -> None:
 
 PRE = (["preintegrate", "ds", "--rate", "4", "-o", "out.npz"], ["out.npz"])
 TRACK = (["track", "ds", "-o", "out/tracks.csv"], ["out"])
-OPT = (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", TRACKS, "-o", "out"], ["out"])
+# --init groundtruth (last, so that a case's own --init wins): the 3 s clip is too short for init auto
+OPT = (["optimize", "ds", "--preintegrated", "pre.npz", "--tracks", TRACKS, "-o", "out", "--init", "groundtruth"],
+       ["out"])
 EVAL = (["evaluate", "opt", "ds", "-o", "ev"], ["ev"])
 CAL = (["calibrate", "ds", "-o", "cal.yaml"], ["cal.yaml"])
 
