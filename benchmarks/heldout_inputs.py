@@ -66,7 +66,8 @@ def build_base(root: Path, in_process: bool = False) -> Path:
     vio("simulate", "-o", "sim", "--duration", "3", "--render", "--seed", "0")
     vio("preintegrate", "sim", "--keyframes", "sim/tracks.csv", "-o", "pre.npz")
     # from the ground truth: a 3 s clip is too short for the sensors' own start (init auto)
-    vio("optimize", "sim", "--preintegrated", "pre.npz", "--tracks", "sim/tracks.csv", "-o", "opt", "--init", "groundtruth")
+    vio("optimize", "sim", "--preintegrated", "pre.npz", "--tracks", "sim/tracks.csv", "-o", "opt",
+        "--init", "groundtruth")
     vio("evaluate", "opt", "sim", "-o", "ev")
     return root
 
