@@ -8,7 +8,19 @@ import warnings
 from pathlib import Path
 
 
-class InputError(Exception):
+class _AboutInput:
+    """What InputError and InputWarning hold: the file, optionally the line, and the problem; their
+    message is ``FILE[:LINE]: problem`` (the problem alone without a file)."""
+
+    def __init__(self, path: str | Path | None, problem: str, line: int | None = None):
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.problem = problem
+        where = "" if self.path is None else self.path + (f":{line}" if line is not None else "")
+        super().__init__(f"{where}: {problem}" if where else problem)
+
+
+class InputError(_AboutInput, Exception):
     """Bad input: names the file, optionally the line, and the problem.
 
     str(err) is the one-line message the CLI prints, e.g.
@@ -18,25 +30,11 @@ class InputError(Exception):
 
     exit_code = 2
 
-    def __init__(self, path: str | Path | None, problem: str, line: int | None = None):
-        self.path = None if path is None else str(path)
-        self.line = line
-        self.problem = problem
-        where = "" if self.path is None else self.path + (f":{line}" if line is not None else "")
-        super().__init__(f"{where}: {problem}" if where else problem)
 
-
-class InputWarning(UserWarning):
+class InputWarning(_AboutInput, UserWarning):
     """Plausible but suspicious input (an IMU gap of seconds, a declared rate the data contradict, colour
     images): one line, ``FILE[:LINE]: problem``. Readers raise it through the `warnings` module
     (warn_input), so they stay pure; the CLI collects and prints them (collect_input_warnings)."""
-
-    def __init__(self, path: str | Path | None, problem: str, line: int | None = None):
-        self.path = None if path is None else str(path)
-        self.line = line
-        self.problem = problem
-        where = "" if self.path is None else self.path + (f":{line}" if line is not None else "")
-        super().__init__(f"{where}: {problem}" if where else problem)
 
 
 def warn_input(path: str | Path | None, problem: str, line: int | None = None) -> None:
