@@ -13,6 +13,7 @@ from vio_cli.backend import graph as graph_module
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.errors import BackendError
 from vio_cli.backend.graph import GraphBuilder, KeyframeState
+from vio_cli.backend.health import UpdateHealth
 from vio_cli.backend.optimize import optimize
 from vio_cli.backend.solvers.isam2 import Isam2Solver
 from vio_cli.config import load_config
@@ -103,6 +104,49 @@ def test_a_final_estimate_it_could_not_repair_exits_3(circle, wrong_still, monke
         optimize(problem, OptimizeConfig())
 
 
+def test_the_final_repair_drops_a_wrong_no_motion_factor_the_updates_missed(circle, wrong_still, monkeypatch):
+    """No update's test fires (patched to pass), so the wrong no-motion factor is still in the graph at the
+    end: the final test fails, its repair drops that factor, re-solves the whole graph, and the estimate
+    passes and is right."""
+    from vio_cli.backend import optimize as optimize_module
+
+    ds, problem = circle
+    passed = UpdateHealth(0, 0.0, 0, 0.0, 0.0)
+    monkeypatch.setattr(optimize_module, "check_update", lambda *args: passed)
+    res = optimize(problem, OptimizeConfig())
+    repair = res.health["final_repair"]
+    assert res.health["final_consistent"] and res.health["failed_updates"] == 0 and "final_warning" not in res.health
+    assert "mean chi2 of 5 IMU factors" in repair["failed"] and repair["after"] == "consistent"
+    assert repair["actions"][0].startswith(f"dropped the no-motion factors of keyframe {WRONG_STILL}")
+    err = np.linalg.norm(res.p - interpolate_groundtruth(ds.groundtruth, res.t_ns).p, axis=1)
+    assert err.max() < 0.15  # the final estimate without the wrong factor (its online one ran away)
+
+
+def test_an_imu_noisier_than_its_model_is_a_warning_not_a_failure(circle, monkeypatch):
+    """Where a real IMU vibrates beyond its noise model (MH_03's fast flight through the real front end:
+    mean chi2 103-142 over 5 factors at a right estimate), the final test fails. Re-solved from scratch the
+    estimate does not move and its vision factors agree, so optimize keeps it and says so; where the
+    re-solve moves it and it still fails, optimize raises. Modelled by a final limit below the circle's
+    own IMU chi2 (about 1.3: the simulator's IMU is quieter than its noise model)."""
+    from vio_cli.backend import health as health_module
+    from vio_cli.backend import optimize as optimize_module
+
+    ds, problem = circle
+    monkeypatch.setattr(health_module, "MAX_FINAL_IMU_CHI2", 1.0)
+    res = optimize(problem, OptimizeConfig())
+    health = res.health
+    assert not health["final_consistent"] and "at the optimum" in health["final_warning"]
+    assert "mean chi2 of 5 IMU factors" in health["final_repair"]["failed"]
+    assert health["final_repair"]["moved_m"] < optimize_module.FINAL_STABLE_SHIFT_M
+    err = np.linalg.norm(res.p - interpolate_groundtruth(ds.groundtruth, res.t_ns).p, axis=1)
+    assert err.max() < 0.15
+
+    monkeypatch.setattr(optimize_module, "FINAL_STABLE_SHIFT_M", 0.0)  # any move counts as moved
+    with pytest.raises(BackendError, match=r"the final estimate is inconsistent: at keyframes .* re-solved \(re-solved "
+                                           r"the whole graph; it moved up to .* m\) it still is: at keyframes"):
+        optimize(problem, OptimizeConfig())
+
+
 def test_vio_optimize_warns_in_one_line_when_it_recovered(tmp_path, wrong_still):
     from support import write_optimize_inputs
 
@@ -119,6 +163,24 @@ def test_vio_optimize_warns_in_one_line_when_it_recovered(tmp_path, wrong_still)
     assert health["failed_updates"] == 1 and health["repaired"] == 1 and health["final_consistent"]
     timing = np.loadtxt(out / "timing.csv", delimiter=",", comments="#", skiprows=1)
     assert timing.shape[1] == 6 and np.flatnonzero(timing[:, 5] > 0).tolist() == [WRONG_STILL]
+
+
+def test_vio_optimize_warns_in_one_line_when_the_imu_exceeds_its_model(tmp_path, monkeypatch):
+    from support import write_optimize_inputs
+
+    from vio_cli.backend import health as health_module
+    from vio_cli.cli.main import cli
+
+    monkeypatch.setattr(health_module, "MAX_FINAL_IMU_CHI2", 1.0)  # as in the test above
+    data, pre, tracks, _ = write_optimize_inputs(tmp_path, 20.0, 0)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli, ["optimize", str(data), "--preintegrated", str(pre), "--tracks", str(tracks),
+                                   "-o", str(out), "--set", "init=groundtruth"])
+    assert res.exit_code == 0, res.output
+    warning = [line for line in res.output.splitlines() if "not vouched for" in line]
+    assert len(warning) == 1 and "at the optimum" in warning[0] and "(run.yaml: health)" in warning[0]
+    health = yaml.safe_load((out / "run.yaml").read_text())["health"]
+    assert not health["final_consistent"] and health["final_warning"] and (out / "trajectory.tum").is_file()
 
 
 class _IndeterminateOnce:

@@ -17,7 +17,9 @@ IMU dead reckoning that is consistent with itself. Each update is therefore test
 
 A failed test makes the driver repair (backend.optimize): drop the offending no-motion factors, then
 relinearise the whole graph. The final estimate is tested once more (`final_inconsistency`: runs of IMU
-factors, all the vision factors), and `vio optimize` exits 3 when it is inconsistent.
+factors, all the vision factors); where it fails it is repaired the same way over the whole run and tested
+again (backend.optimize._final_test), and `vio optimize` exits 3 when it is still inconsistent, unless only
+its IMU factors are and the re-solve did not move it (the optimum of its factors: a warning).
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ MAX_VISION_REPROJECTION = 2.0
 # more than MAX_VISION_FACTORS are sampled down to that many (evenly; each costs a triangulation)
 MIN_VISION_FACTORS = 20
 MAX_VISION_FACTORS = 15
-# the final test averages the IMU factors' chi-square over this many consecutive ones
+# the final test averages the IMU factors' chi-square over this many consecutive ones, against this limit
 FINAL_WINDOW = 5
+MAX_FINAL_IMU_CHI2 = MAX_IMU_CHI2
 # a no-motion factor whose chi-square exceeds this is dropped by a repair (3 dof velocity prior, 6 dof
 # between factor; p < 1e-6 for a consistent one)
 MAX_NO_MOTION_CHI2 = 35.0
@@ -139,29 +142,41 @@ def check_update(i: int, imu_factor, vision_factors: list, still: bool,
     return UpdateHealth(i, imu, len(vision_factors), fraction, reprojection, tuple(failed))
 
 
+def imu_inconsistency(imu_factors: list, values: gtsam.Values, kf_t: np.ndarray) -> str | None:
+    """Why the IMU factors contradict the final estimate `values`, or None: the mean chi-square of
+    FINAL_WINDOW consecutive IMU factors (`imu_factors[j - 1]` joins keyframes j - 1 and j) above
+    MAX_FINAL_IMU_CHI2 (a single factor may exceed it where the platform vibrates beyond the IMU's noise model,
+    e.g. while the motors spin up on the ground; a wrong estimate contradicts a run of them)."""
+    c = np.array([chi2(f, values) for f in imu_factors])
+    if not len(c):
+        return None
+    width = min(FINAL_WINDOW, len(c))
+    c = np.where(np.isfinite(c), c, np.inf)
+    mean = np.convolve(c, np.ones(width) / width, mode="valid")
+    bad = np.flatnonzero(~(mean <= MAX_FINAL_IMU_CHI2))
+    if not len(bad):
+        return None
+    j = int(bad[0]) + 1
+    return (f"at keyframes {j}-{j + width - 1} (t = {kf_t[j]} ns on) the mean chi2 of {width} IMU factors is "
+            f"{mean[bad[0]]:.3g} over 9 dof (> {MAX_FINAL_IMU_CHI2:g}; the run's median {np.median(c):.3g})")
+
+
+def vision_inconsistency(vision_factors: list, values: gtsam.Values, kf_t: np.ndarray) -> str | None:
+    """Why the vision factors contradict the final estimate `values`, or None: more than
+    MAX_VISION_REJECTED_FRACTION of them with their point behind a camera or beyond the outlier
+    threshold."""
+    rejected = [f for f in vision_factors if (p := f.point(values)).outlier() or p.behindCamera()]
+    if not vision_factors or len(rejected) <= MAX_VISION_REJECTED_FRACTION * len(vision_factors):
+        return None
+    last = [max(int(gtsam.Symbol(key).index()) for key in f.keys()) for f in rejected]
+    k = int(np.median(last))
+    return (f"it puts {len(rejected)} of {len(vision_factors)} vision factors' points behind a camera or beyond "
+            f"the outlier threshold (> {MAX_VISION_REJECTED_FRACTION:g}), most around keyframe {k} "
+            f"(t = {kf_t[k]} ns)")
+
+
 def final_inconsistency(imu_factors: list, vision_factors: list, values: gtsam.Values,
                         kf_t: np.ndarray) -> str | None:
-    """Why the final estimate `values` is inconsistent, or None: the mean chi-square of FINAL_WINDOW
-    consecutive IMU factors (`imu_factors[j - 1]` joins keyframes j - 1 and j) above MAX_IMU_CHI2
-    (a single factor may exceed it where the platform vibrates beyond the IMU's noise model, e.g. while
-    the motors spin up on the ground; a wrong estimate contradicts a run of them), or more than
-    MAX_VISION_REJECTED_FRACTION of the vision factors with their point behind a camera or beyond
-    the outlier threshold."""
-    c = np.array([chi2(f, values) for f in imu_factors])
-    if len(c):
-        width = min(FINAL_WINDOW, len(c))
-        c = np.where(np.isfinite(c), c, np.inf)
-        mean = np.convolve(c, np.ones(width) / width, mode="valid")
-        bad = np.flatnonzero(~(mean <= MAX_IMU_CHI2))
-        if len(bad):
-            j = int(bad[0]) + 1
-            return (f"at keyframes {j}-{j + width - 1} (t = {kf_t[j]} ns on) the mean chi2 of {width} IMU factors is "
-                    f"{mean[bad[0]]:.3g} over 9 dof (> {MAX_IMU_CHI2:g})")
-    rejected = [f for f in vision_factors if (p := f.point(values)).outlier() or p.behindCamera()]
-    if vision_factors and len(rejected) > MAX_VISION_REJECTED_FRACTION * len(vision_factors):
-        last = [max(int(gtsam.Symbol(key).index()) for key in f.keys()) for f in rejected]
-        k = int(np.median(last))
-        return (f"it puts {len(rejected)} of {len(vision_factors)} vision factors' points behind a camera or beyond "
-                f"the outlier threshold (> {MAX_VISION_REJECTED_FRACTION:g}), most around keyframe {k} "
-                f"(t = {kf_t[k]} ns)")
-    return None
+    """Why the final estimate `values` is inconsistent, or None: its IMU factors' (imu_inconsistency),
+    else its vision factors' (vision_inconsistency)."""
+    return imu_inconsistency(imu_factors, values, kf_t) or vision_inconsistency(vision_factors, values, kf_t)

@@ -33,7 +33,9 @@ from vio_cli.backend.health import (
     chi2,
     factor_values,
     final_inconsistency,
+    imu_inconsistency,
     tested_vision_factors,
+    vision_inconsistency,
 )
 from vio_cli.backend.problem import BackendProblem
 from vio_cli.backend.solvers import solver_class
@@ -46,6 +48,12 @@ GTSAM_ERRORS = (RuntimeError, IndexError)
 # time (a failure it could not mend is not retried at every keyframe: each repair solves the whole graph)
 REPAIR_WINDOW_S = 5.0
 REPAIR_COOLDOWN_S = 2.0
+# m: a final estimate that fails the final test is re-solved (the final repair); where its IMU factors
+# still exceed their noise model and the re-solve moved no keyframe by more than this, the estimate is
+# the optimum of its factors (the vision factors agree with it, no no-motion factor contradicts it), so
+# the IMU was noisier there than its noise model says: a warning, not a failure. A wrong estimate that a
+# re-solve from scratch does not move would need its vision factors to agree with it.
+FINAL_STABLE_SHIFT_M = 0.02
 
 
 @contextlib.contextmanager
@@ -72,14 +80,14 @@ def _test_update(cfg: OptimizeConfig, graph: GraphBuilder, solver, update: Keyfr
                         values)
 
 
-def _repair(graph: GraphBuilder, solver, i: int, whole: bool) -> list[str]:
-    """Drop the no-motion factors of the last REPAIR_WINDOW_S that the estimate contradicts, then have
+def _repair(graph: GraphBuilder, solver, i: int, whole: bool, window_s: float = REPAIR_WINDOW_S) -> list[str]:
+    """Drop the no-motion factors of the last `window_s` that the estimate contradicts, then have
     the solver improve the estimate (Solver.repair; `whole`: re-solve the whole graph); what was done,
     one line each."""
     kf_t = graph.keyframe_times
     actions, remove = [], []
     for k in sorted(graph.no_motion):
-        if kf_t[i] - kf_t[k] > REPAIR_WINDOW_S * 1e9:
+        if kf_t[i] - kf_t[k] > window_s * 1e9:
             continue
         values = factor_values(solver, (k - 1, k))
         worst = max(chi2(f, values) for f, _ in graph.no_motion[k])
@@ -100,6 +108,51 @@ def _final_values(states) -> gtsam.Values:
         values.insert(V(k), s.velocity)
         values.insert(B(k), s.bias)
     return values
+
+
+def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.ndarray, events: list,
+                health: dict):
+    """The final estimate's consistency test (health.final_inconsistency), and its repair where it
+    fails: drop the no-motion factors it contradicts, re-solve the whole graph and test again. Returns
+    the estimate to write; raises BackendError where it stays inconsistent (exit 3), and records in
+    `health` what it found and did (a warning line: pipeline.optimize.warn_recovered)."""
+    vision = list(graph.vision_factors.values())
+    before = _final_values(final.states)
+    why = final_inconsistency(imu_factors, vision, before, kf_t)
+    health["final_consistent"] = why is None
+    if why is None:
+        return final
+    history = (f"; the health check failed at {len(events)} update(s), first at {events[0].describe()}" if events
+               else "; every update passed the health check")
+    if not solver.repairs:
+        raise BackendError(f"the final estimate is inconsistent: {why}{history}")
+    t0 = time.perf_counter()
+    try:
+        actions = _repair(graph, solver, solver.newest, whole=True, window_s=np.inf)
+        final = solver.finish()
+    except GTSAM_ERRORS as exc:
+        raise BackendError(f"the final estimate is inconsistent: {why}{history}; its repair failed: "
+                           f"{describe_gtsam_error(exc, kf_t)}") from None
+    after = _final_values(final.states)
+    moved = float(max(np.linalg.norm(after.atPose3(X(k)).translation() - before.atPose3(X(k)).translation())
+                      for k in range(len(final.states))))
+    imu_after = imu_inconsistency(imu_factors, after, kf_t)
+    vision_after = vision_inconsistency(vision, after, kf_t)
+    dropped = [a for a in actions if a.startswith("dropped")]
+    health["final_repair"] = {"failed": why, "actions": actions, "moved_m": moved,
+                              "after": imu_after or vision_after or "consistent",
+                              "ms": (time.perf_counter() - t0) * 1e3}
+    if imu_after is None and vision_after is None:
+        health["final_consistent"] = True
+        return final
+    if vision_after is None and not dropped and moved <= FINAL_STABLE_SHIFT_M:
+        health["final_warning"] = (f"the IMU factors exceed their noise model at the optimum: {imu_after}; "
+                                   f"re-solved from scratch the estimate moves {100 * moved:.1f} cm, and its "
+                                   f"vision factors agree with it")
+        return final
+    raise BackendError(f"the final estimate is inconsistent: {why}{history}; re-solved "
+                       f"({', '.join(actions)}; it moved up to {moved:.3g} m) it still is: "
+                       f"{imu_after or vision_after}")
 
 
 def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn | None = None,
@@ -178,13 +231,7 @@ def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn 
     health = {"enabled": cfg.health.enabled, "failed_updates": len(events),
               "repaired": sum(e.recovered for e in events), "events": [e.as_dict() for e in events]}
     if cfg.health.enabled and solver.final_is_joint:
-        why = final_inconsistency(imu_factors, list(graph.vision_factors.values()),
-                                  _final_values(final.states), kf_t)
-        health["final_consistent"] = why is None
-        if why is not None:
-            history = (f"; the health check failed at {len(events)} update(s), first at "
-                       f"{events[0].describe()}" if events else "; every update passed the health check")
-            raise BackendError(f"the final estimate is inconsistent: {why}{history}")
+        final = _final_test(graph, solver, final, imu_factors, kf_t, events, health)
     biases = [bias_vectors(s.bias) for s in final.states]
     return OptimizeResult(
         t_ns=np.asarray(kf_t[:n], np.int64), R=np.array([s.pose.rotation().matrix() for s in final.states]),

@@ -89,15 +89,27 @@ def check_tracks_in_image(trk, camera, path: str | Path) -> None:
 
 
 def warn_recovered(health: dict, hooks: Hooks) -> None:
-    """One warning line when the health check failed during the run (the final estimate passed it, or
-    optimize would have raised): the online estimate was wrong for a while."""
+    """One warning line when the health check failed during the run or on the final estimate and the back
+    end repaired it, or when the final estimate's IMU factors exceed their noise model at the optimum
+    (optimize raises where it found the estimate wrong): the estimate was wrong for a while, or is
+    not vouched for where the IMU was noisier than its model."""
     events = health.get("events", [])
-    if not events:
+    final = health.get("final_repair")
+    if not events and final is None:
         return
-    first = events[0]
-    hooks.warn(f"the health check failed at {len(events)} update(s), {health['repaired']} repaired; first at keyframe "
-               f"{first['keyframe']} (t = {first['t_ns']} ns): {first['failed'][0]}; the final estimate passes "
-               f"(run.yaml: health)")
+    parts = []
+    if events:
+        first = events[0]
+        parts.append(f"the health check failed at {len(events)} update(s), {health['repaired']} repaired; first at "
+                     f"keyframe {first['keyframe']} (t = {first['t_ns']} ns): {first['failed'][0]}")
+    if "final_warning" in health:
+        parts.append(f"the final estimate is not vouched for: {health['final_warning']}")
+    elif final is not None:
+        parts.append(f"the final estimate failed its test ({final['failed']}) and passes after a repair "
+                     f"({', '.join(final['actions'])})")
+    else:
+        parts.append("the final estimate passes")
+    hooks.warn("; ".join(parts) + " (run.yaml: health)")
 
 
 def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, inputs: dict[str, Path],
