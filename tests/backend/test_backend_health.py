@@ -137,7 +137,8 @@ def test_an_imu_noisier_than_its_model_is_a_warning_not_a_failure(circle, monkey
     health = res.health
     assert not health["final_consistent"] and "at the optimum" in health["final_warning"]
     assert "mean chi2 of 5 IMU factors" in health["final_repair"]["failed"]
-    assert health["final_repair"]["moved_m"] < optimize_module.FINAL_STABLE_SHIFT_M
+    assert health["final_repair"]["actions"] == ["re-solved the whole graph"]
+    assert health["final_repair"]["moved_m"] < 0.03  # measured 1.8 cm (FINAL_STABLE_SHIFT_M: 5 cm)
     err = np.linalg.norm(res.p - interpolate_groundtruth(ds.groundtruth, res.t_ns).p, axis=1)
     assert err.max() < 0.15
 

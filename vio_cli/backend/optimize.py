@@ -48,12 +48,14 @@ GTSAM_ERRORS = (RuntimeError, IndexError)
 # time (a failure it could not mend is not retried at every keyframe: each repair solves the whole graph)
 REPAIR_WINDOW_S = 5.0
 REPAIR_COOLDOWN_S = 2.0
-# m: a final estimate that fails the final test is re-solved (the final repair); where its IMU factors
-# still exceed their noise model and the re-solve moved no keyframe by more than this, the estimate is
-# the optimum of its factors (the vision factors agree with it, no no-motion factor contradicts it), so
-# the IMU was noisier there than its noise model says: a warning, not a failure. A wrong estimate that a
-# re-solve from scratch does not move would need its vision factors to agree with it.
-FINAL_STABLE_SHIFT_M = 0.02
+# m: a final estimate that fails the final test is re-solved (the final repair: Levenberg-Marquardt over
+# the whole graph, then the final pass again); where its IMU factors still exceed their noise model and
+# the re-solve moved no keyframe by more than this, the estimate is the optimum of its factors (the vision
+# factors agree with it, no no-motion factor contradicts it), so the IMU was noisier there than its noise
+# model says: a warning, not a failure. The final pass is one Gauss-Newton step, so a re-solve to
+# convergence moves a right estimate a little (1.8 cm on the health tests' circle, 0.2 cm on the MH_03
+# render of benchmarks/bench_end_to_end.py); the runaways the health check is for are off by metres.
+FINAL_STABLE_SHIFT_M = 0.05
 
 
 @contextlib.contextmanager
@@ -110,6 +112,11 @@ def _final_values(states) -> gtsam.Values:
     return values
 
 
+def _imu_noise_warning(why: str, moved: float) -> str:
+    return (f"the IMU factors exceed their noise model at the optimum: {why}; re-solved from scratch the "
+            f"estimate moves {100 * moved:.1f} cm, and its vision factors agree with it")
+
+
 def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.ndarray, events: list,
                 health: dict):
     """The final estimate's consistency test (health.final_inconsistency), and its repair where it
@@ -146,9 +153,7 @@ def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.
         health["final_consistent"] = True
         return final
     if vision_after is None and not dropped and moved <= FINAL_STABLE_SHIFT_M:
-        health["final_warning"] = (f"the IMU factors exceed their noise model at the optimum: {imu_after}; "
-                                   f"re-solved from scratch the estimate moves {100 * moved:.1f} cm, and its "
-                                   f"vision factors agree with it")
+        health["final_warning"] = _imu_noise_warning(imu_after, moved)
         return final
     raise BackendError(f"the final estimate is inconsistent: {why}{history}; re-solved "
                        f"({', '.join(actions)}; it moved up to {moved:.3g} m) it still is: "
