@@ -64,7 +64,7 @@ def test_initialiser_names_are_the_modules_and_the_config_and_cli_use_them():
 def test_needs_are_declared_and_auto_needs_what_its_choice_and_both_candidates_read():
     from vio_cli.backend.init import auto
 
-    assert init.needs("groundtruth") == ("groundtruth",)
+    assert init.needs("groundtruth") == ("imu", "groundtruth")  # the IMU: a still start's gyro bias
     assert init.needs("static") == ("imu",)
     assert init.needs("visual-inertial") == ()
     assert init.needs("auto") == ("imu",)
@@ -80,7 +80,8 @@ def test_needs_are_declared_and_auto_needs_what_its_choice_and_both_candidates_r
 
 def test_the_makefile_helper_prints_the_files_of_the_needs(capsys):
     assert init_files_main([str(SAMPLE), "groundtruth"]) == 0
-    assert capsys.readouterr().out.splitlines() == [str(SAMPLE / "mav0" / "state_groundtruth_estimate0" / "data.csv")]
+    assert capsys.readouterr().out.splitlines() == [str(SAMPLE / "mav0" / "imu0" / "data.csv"),
+                                                    str(SAMPLE / "mav0" / "state_groundtruth_estimate0" / "data.csv")]
     assert init_files_main([str(SAMPLE), "visual-inertial"]) == 0
     assert capsys.readouterr().out == ""
     assert init_files_main([str(SAMPLE.parent / "no_such_dataset"), "auto"]) == 2

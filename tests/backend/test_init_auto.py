@@ -108,6 +108,43 @@ def test_groundtruth_only_when_asked(tmp_path):
     assert "initialisation" in res.output and "still start" in res.output
 
 
+def test_a_groundtruth_without_biases_takes_a_still_starts_gyro_bias():
+    """A ground truth without biases (EuRoC's machine hall: written as zero): on a still start the gyro
+    bias is the still period's, to the tight prior a known bias has (the loose one let it wander and every
+    still update relinearise: MH_03 from its still start, median update 15.4 -> 7.4 ms); on a moving start
+    it stays unknown, with the loose prior."""
+    from dataclasses import replace
+
+    from vio_cli.backend.config import OptimizeConfig
+    from vio_cli.backend.init import groundtruth
+    from vio_cli.backend.init.context import InitContext
+
+    ds = simulate_dataset(load_config(SimulationConfig, None, ["trajectory.still_start_s=3",
+                                                                "trajectory.max_duration_s=8"]), 0)
+    true_bg = ds.groundtruth.bg[0].copy()
+    assert np.linalg.norm(true_bg) > 1e-3  # the simulated gyro has a bias to find
+
+    class NoBiases:  # the dataset's ground truth with its biases written as zero
+        def file(self, part):
+            return "state_groundtruth_estimate0/data.csv"
+
+        def has_groundtruth(self):
+            return True
+
+        def groundtruth(self):
+            return replace(ds.groundtruth, bg=np.zeros_like(ds.groundtruth.bg), ba=np.zeros_like(ds.groundtruth.ba))
+
+    def start_at(t_ns):
+        return groundtruth.initial_state(InitContext(dataset=NoBiases(), t_ns=int(t_ns), pre=None, tracks=None,
+                                                     camera=ds.camera_sensor, cfg=OptimizeConfig(), imu=ds.imu))
+
+    still = start_at(ds.keyframe_t_ns[0])
+    assert still.bias_sigmas is None and np.linalg.norm(still.bias_gyro - true_bg) < 2e-3
+    assert "still period" in still.reason
+    moving = start_at(ds.keyframe_t_ns[-5])
+    assert moving.bias_sigmas[1] == groundtruth.UNKNOWN_GYRO_BIAS_SIGMA and not np.any(moving.bias_gyro)
+
+
 # a hover too small for any baseline, and a pure rotation (the body turning about its origin: only the
 # camera's lever arm translates)
 NO_START = {"hover": ["trajectory.hover.amplitude=0.02"],

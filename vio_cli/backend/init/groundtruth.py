@@ -1,8 +1,11 @@
 """--init groundtruth: the dataset's ground truth at the first keyframe (studies: what an estimator
-that was told the truth does; `auto` never takes it)."""
+that was told the truth does; `auto` never takes it). Where the ground truth has no biases (a
+motion-capture pose track, EuRoC's machine-hall sequences) and the IMU stands still there, the gyro bias
+is the still period's, as --init static measures it."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,14 +13,18 @@ import numpy as np
 from vio_cli.backend.init.context import InitContext
 from vio_cli.backend.init.state import InitialState
 from vio_cli.data import GroundTruth, interpolate_groundtruth
+from vio_cli.imu.still import NotStill, still_period
 from vio_cli.io.errors import InputError
 
-NEEDS = ("groundtruth",)
+NEEDS = ("groundtruth", "imu")
 
 # the gyro bias sigma of the prior where the ground truth has no biases (written as zero: a motion-capture
-# pose track, EuRoC's machine-hall sequences): a MEMS gyro's bias is up to a few 0.01 rad/s (EuRoC's 0.08 in
-# z), and a zero prior as tight as a known bias's (PRIOR_BIAS_GYRO_SIGMA, 5e-3) turns the attitude by
-# 4 deg/s until the vision overrules it
+# pose track, EuRoC's machine-hall sequences) and the IMU is not still at the first keyframe: a MEMS gyro's
+# bias is up to a few 0.01 rad/s (EuRoC's 0.08 in z), and a zero prior as tight as a known bias's
+# (PRIOR_BIAS_GYRO_SIGMA, 5e-3) turns the attitude by 4 deg/s until the vision overrules it. On a still start
+# the loose prior let the bias wander through the still keyframes, each update relinearising it (MH_03 from
+# its still start: median update 15.4 ms against 7.8 ms from --init static): the still period's mean gyro
+# is the bias there, to its prior's PRIOR_BIAS_GYRO_SIGMA
 UNKNOWN_GYRO_BIAS_SIGMA = 0.1  # rad/s
 
 
@@ -27,7 +34,15 @@ def initial_state(context: InitContext) -> InitialState:
     if not ds.has_groundtruth():
         raise InputError(gt_file, "--init groundtruth needs the dataset's ground truth (file not found); "
                                   "use --init auto (static on a still start, else visual-inertial)")
-    return state_at(ds.groundtruth(), context.t_ns, gt_file, context.cfg.prior.bias_acc_sigma)
+    state = state_at(ds.groundtruth(), context.t_ns, gt_file, context.cfg.prior.bias_acc_sigma)
+    if state.bias_sigmas is None or context.imu is None:  # the ground truth knows the biases
+        return state
+    period = still_period(context.imu, context.t_ns, context.cfg.static_init)
+    if isinstance(period, NotStill):
+        return state
+    return replace(state, bias_gyro=context.imu.gyro[period.i0:period.i1].mean(axis=0), bias_sigmas=None,
+                   reason="--init groundtruth asked for; the gyro bias from the still period (the ground truth "
+                          "has none)")
 
 
 def state_at(gt: GroundTruth, t_ns: int, path: str | Path | None = None, acc_bias_sigma: float = 0.1) -> InitialState:
