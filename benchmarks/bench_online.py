@@ -16,7 +16,11 @@ Targets (every row): exit 0, final <= 0.3 % and real-time <= 0.5 % of the path, 
 never above 1 %; median update <= 10 ms, p95 <= 50 ms, >= 10x real time.
 
 Run: python benchmarks/bench_online.py [--quick] [--variants defaults before] [--inits auto groundtruth]
-     [--streams "v1_02 sim" ...] [--workers 2]
+     [--streams "v1_02 sim" ...] [--starts still "moving 40 s" ...] [--repeats 3] [--workers 2]
+With --repeats N every run is repeated N times, the repeats of a row spread over the benchmark (all rows
+once, then again), and its times are the medians: this machine is shared, and the same run's real-time
+factor moved by 1.5x between two benchmarks on it with nothing else running. The estimates are the
+first repeat's (the repeats' are identical; a row whose repeats differ says so).
 The streams are simulated once into benchmarks/.cache/online (git-ignored).
 """
 
@@ -54,6 +58,8 @@ def main() -> int:
                     help="one more variant: the defaults with these --set overrides (repeatable)")
     ap.add_argument("--inits", nargs="+", default=["auto", "groundtruth"])
     ap.add_argument("--streams", nargs="+", default=[s.name for s in STREAMS])
+    ap.add_argument("--starts", nargs="+", default=None, help="only these starts (e.g. still \"moving 40 s\")")
+    ap.add_argument("--repeats", type=int, default=1, help="runs of each row (times: medians)")
     ap.add_argument("--workers", type=int, default=1, help="runs in parallel (timings are then noisier)")
     args = ap.parse_args()
     for spec in args.variant:
@@ -75,6 +81,8 @@ def main() -> int:
         chosen = starts(folder)
         if args.quick:
             chosen = chosen[:2]
+        if args.starts is not None:
+            chosen = [c for c in chosen if c.label in args.starts]
         for start in chosen:
             folder_cut = cut(folder, start, CACHE, stream)
             for init in args.inits:
@@ -82,21 +90,29 @@ def main() -> int:
                     rows.append((stream.name, start.label, init, variant))
                     jobs.append((str(folder_cut), f"out_{variant}_{init}", init, VARIANTS[variant]))
     with ProcessPoolExecutor(args.workers) if args.workers > 1 else _Serial() as pool:
-        results = list(pool.map(_run, jobs))
+        repeats = [list(pool.map(_run, jobs)) for _ in range(max(1, args.repeats))]
+    results = [[rep[j] for rep in repeats] for j in range(len(jobs))]
     print(f"{'stream':22s} {'start':11s} {'init':11s} {'variant':9s} {'used':15s} {'final%':>7s} {'rt%':>7s} "
           f"{'rtmax%':>7s} {'health':>7s} {'med ms':>7s} {'p95 ms':>7s} {'x rt':>6s}  exit")
     misses = {k: [] for k in TARGETS}
-    for (stream, start, init, variant), r in zip(rows, results):
+    for (stream, start, init, variant), runs in zip(rows, results):
+        r = runs[0]
         if r.exit_code:
             print(f"{stream:22s} {start:11s} {init:11s} {variant:9s} exit {r.exit_code}: {r.error[:150]}")
             if variant == "defaults":
                 misses["final"].append(f"{stream}/{start}/{init}: exit {r.exit_code}")
             continue
-        med, p95 = np.median(r.update_ms), np.percentile(r.update_ms, 95)
+        med = float(np.median([np.median(x.update_ms) for x in runs]))
+        p95 = float(np.median([np.percentile(x.update_ms, 95) for x in runs]))
+        factor = float(np.median([x.realtime_factor for x in runs]))
+        same = all(x.exit_code == 0 and x.final_percent == r.final_percent and x.realtime_percent == r.realtime_percent
+                   for x in runs)
         health = f"{r.health_failed}/{r.health_repaired}"
         print(f"{stream:22s} {start:11s} {init:11s} {variant:9s} {r.init:15s} {r.final_percent:7.3f} "
               f"{r.realtime_percent:7.3f} {r.realtime_max_percent:7.2f} {health:>7s} {med:7.2f} {p95:7.1f} "
-              f"{r.realtime_factor:6.1f}  0{' (warned)' if r.warned else ''}")
+              f"{factor:6.1f}  0{' (warned)' if r.warned else ''}"
+              + ("" if len(runs) == 1 else f"  x rt of the {len(runs)} repeats: "
+                 + ", ".join(f"{x.realtime_factor:.1f}" for x in runs) + ("" if same else "; ESTIMATES DIFFER")))
         if variant != "defaults":
             continue
         where = f"{stream}/{start}/{init}"
@@ -106,7 +122,7 @@ def main() -> int:
                                 r.realtime_max_percent <= TARGETS["realtime_max"]),
                                ("median_ms", med, med <= TARGETS["median_ms"]),
                                ("p95_ms", p95, p95 <= TARGETS["p95_ms"]),
-                               ("realtime_factor", r.realtime_factor, r.realtime_factor >= TARGETS["realtime_factor"])):
+                               ("realtime_factor", factor, factor >= TARGETS["realtime_factor"])):
             if not ok:
                 misses[key].append(f"{where}: {value:.3g}")
     print("\ntargets (defaults, every row; health = failed/repaired updates):")

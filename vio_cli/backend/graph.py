@@ -58,6 +58,7 @@ class Track:
     factor: object = None
     slot: int | None = None  # the factor's index in the solver's graph
     parallax_px: float = 0.0  # largest distance of an observation from the first one
+    uv_first: tuple | None = None  # the first observation's uv, as Python floats
 
 
 @dataclass
@@ -188,8 +189,13 @@ class GraphBuilder:
         update = KeyframeFactors(i, factors, values, imu_factor=imu_factor, no_motion=no_motion)
         affected_keys = self.cfg.vision.growth == "affected-keys"
         vis = self.cfg.vision
-        for fid, uv in zip(*self.observations[i]):
-            tr = self.tracks.get(int(fid))
+        centre_i = self.camera_centres[i]
+        baseline_from: dict[int, float] = {}  # camera-centre distance from keyframe k to i (one per k)
+        ids_i, uv_i = self.observations[i]
+        # per observation: plain Python numbers (a numpy call on a 2-vector costs microseconds, and a
+        # keyframe of a real front end holds 150 observations)
+        for fid, uv, (u, v) in zip(ids_i.tolist(), uv_i, uv_i.tolist()):
+            tr = self.tracks.get(fid)
             # local map: a factor holding an observation older than the span (its track was seen
             # again after a gap) stays in the graph as it is and the track starts afresh. Replacing
             # it would mark its oldest keyframe, up to the start of the trajectory, and make iSAM2
@@ -198,16 +204,23 @@ class GraphBuilder:
             span = self.track_span
             stale = span > 0 and tr is not None and tr.factor is not None and tr.obs[0][0] < i - span
             if tr is None or (vis.max_track_gap > 0 and i - tr.obs[-1][0] > vis.max_track_gap) or stale:
-                tr = self.tracks[int(fid)] = Track([])  # a new track; the old factor stays as it is
-            update.observed.append((int(fid), tr))
+                tr = self.tracks[fid] = Track([])  # a new track; the old factor stays as it is
+            update.observed.append((fid, tr))
             tr.obs.append((i, uv))
+            tr.uv_first = tr.uv_first or (u, v)
             dropped = span > 0 and tr.obs[0][0] <= i - span
             if dropped:  # the factor keeps the observations of the last max_track_span keyframes only
                 tr.obs = [o for o in tr.obs if o[0] > i - span]
-            tr.parallax_px = max(tr.parallax_px, float(np.hypot(*(uv - tr.obs[0][1]))))
-            if tr.factor is None and (tr.parallax_px < vis.min_parallax_px or np.linalg.norm(
-                    self.camera_centres[i] - self.camera_centres[tr.obs[0][0]]) < vis.min_baseline_m):
-                continue
+                tr.uv_first = tuple(tr.obs[0][1].tolist())
+            tr.parallax_px = max(tr.parallax_px, float(np.hypot(u - tr.uv_first[0], v - tr.uv_first[1])))
+            if tr.factor is None:
+                if tr.parallax_px < vis.min_parallax_px:
+                    continue
+                k = tr.obs[0][0]
+                if k not in baseline_from:
+                    baseline_from[k] = float(np.linalg.norm(centre_i - self.camera_centres[k]))
+                if baseline_from[k] < vis.min_baseline_m:
+                    continue
             if tr.factor is not None and len(tr.obs) < MIN_TRACK_OBSERVATIONS:
                 update.removed_slots.append(tr.slot)  # too few observations left in the span: remove the factor
                 del self.vision_factors[id(tr.factor)]
@@ -258,8 +271,9 @@ class GraphBuilder:
                 continue
             if tr.factor is None:
                 tr.obs = [o for o in tr.obs if o[0] >= first_kept]
+                tr.uv_first = tuple(tr.obs[0][1].tolist()) if tr.obs else None
             else:
                 del self.vision_factors[id(tr.factor)]
-                tr.factor, tr.slot, tr.obs = None, None, []
+                tr.factor, tr.slot, tr.obs, tr.uv_first = None, None, [], None
             if not tr.obs and self.tracks.get(fid) is tr:
                 del self.tracks[fid]  # also keeps self.tracks as small as the window
