@@ -112,11 +112,6 @@ def _final_values(states) -> gtsam.Values:
     return values
 
 
-def _imu_noise_warning(why: str, moved: float) -> str:
-    return (f"the IMU factors exceed their noise model at the optimum: {why}; re-solved from scratch the "
-            f"estimate moves {100 * moved:.1f} cm, and its vision factors agree with it")
-
-
 def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.ndarray, events: list,
                 health: dict):
     """The final estimate's consistency test (health.final_inconsistency), and its repair where it
@@ -153,7 +148,9 @@ def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.
         health["final_consistent"] = True
         return final
     if vision_after is None and not dropped and moved <= FINAL_STABLE_SHIFT_M:
-        health["final_warning"] = _imu_noise_warning(imu_after, moved)
+        health["final_warning"] = (f"the IMU factors exceed their noise model at the optimum: {imu_after}; re-solved "
+                                   f"from scratch the estimate moves {100 * moved:.1f} cm, and its vision factors "
+                                   f"agree with it")
         return final
     raise BackendError(f"the final estimate is inconsistent: {why}{history}; re-solved "
                        f"({', '.join(actions)}; it moved up to {moved:.3g} m) it still is: "

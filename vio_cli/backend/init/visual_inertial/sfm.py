@@ -26,10 +26,10 @@ MIN_TRIANGULATION_ANGLE_DEG = 2.0
 # px: RMS reprojection error after the bundle adjustment (and after the refinement) above which the
 # window's structure is wrong (a few px: the bundle adjustment's Huber leaves outliers in the RMS)
 MAX_REPROJECTION_PX = 3.0
-# Levenberg-Marquardt iterations of the bundle adjustment at most. The windows it is accepted on converge in
-# ~10-20; those that run on to 50 (85-170 ms each, a third of the windows on the real-motion streams) are
-# windows the initialiser refuses anyway. At 20 instead of 50, bench_online.py's 32 moving starts give the
-# same estimates (31 bit for bit, one within 1e-5 m) and the initialiser takes 10-17 % less time
+# Levenberg-Marquardt iterations of the bundle adjustment at most. The windows that ran on to 50 (5 of 15 on
+# V1_02 semi-real from 40 s, 85-170 ms each) were windows the initialiser refuses anyway; at 20 instead of 50,
+# bench_online.py's 32 moving starts give the same estimates (31 bit for bit; one, whose accepted window
+# needs more, within 1e-5 m) and the initialiser takes 10-17 % less time
 SFM_MAX_ITERATIONS = 20
 
 
