@@ -148,7 +148,9 @@ def test_an_imu_noisier_than_its_model_is_a_warning_not_a_failure(circle, monkey
         optimize(problem, OptimizeConfig())
 
 
-def test_vio_optimize_warns_in_one_line_when_it_recovered(tmp_path, wrong_still):
+def _vio_optimize_warnings(tmp_path, marker: str) -> tuple[list[str], dict]:
+    """`vio optimize --init groundtruth` on a 20 s simulated stream, exit 0: the output lines holding
+    `marker`, and run.yaml's health."""
     from support import write_optimize_inputs
 
     from vio_cli.cli.main import cli
@@ -158,30 +160,26 @@ def test_vio_optimize_warns_in_one_line_when_it_recovered(tmp_path, wrong_still)
     res = CliRunner().invoke(cli, ["optimize", str(data), "--preintegrated", str(pre), "--tracks", str(tracks),
                                    "-o", str(out), "--set", "init=groundtruth"])
     assert res.exit_code == 0, res.output
-    warning = [line for line in res.output.splitlines() if "health check failed" in line]
+    assert (out / "trajectory.tum").is_file()
+    return ([line for line in res.output.splitlines() if marker in line],
+            yaml.safe_load((out / "run.yaml").read_text())["health"])
+
+
+def test_vio_optimize_warns_in_one_line_when_it_recovered(tmp_path, wrong_still):
+    warning, health = _vio_optimize_warnings(tmp_path, "health check failed")
     assert len(warning) == 1 and f"keyframe {WRONG_STILL}" in warning[0]
-    health = yaml.safe_load((out / "run.yaml").read_text())["health"]
     assert health["failed_updates"] == 1 and health["repaired"] == 1 and health["final_consistent"]
-    timing = np.loadtxt(out / "timing.csv", delimiter=",", comments="#", skiprows=1)
+    timing = np.loadtxt(tmp_path / "out" / "timing.csv", delimiter=",", comments="#", skiprows=1)
     assert timing.shape[1] == 6 and np.flatnonzero(timing[:, 5] > 0).tolist() == [WRONG_STILL]
 
 
 def test_vio_optimize_warns_in_one_line_when_the_imu_exceeds_its_model(tmp_path, monkeypatch):
-    from support import write_optimize_inputs
-
     from vio_cli.backend import health as health_module
-    from vio_cli.cli.main import cli
 
     monkeypatch.setattr(health_module, "MAX_FINAL_IMU_CHI2", 1.0)  # as in the test above
-    data, pre, tracks, _ = write_optimize_inputs(tmp_path, 20.0, 0)
-    out = tmp_path / "out"
-    res = CliRunner().invoke(cli, ["optimize", str(data), "--preintegrated", str(pre), "--tracks", str(tracks),
-                                   "-o", str(out), "--set", "init=groundtruth"])
-    assert res.exit_code == 0, res.output
-    warning = [line for line in res.output.splitlines() if "not vouched for" in line]
+    warning, health = _vio_optimize_warnings(tmp_path, "not vouched for")
     assert len(warning) == 1 and "at the optimum" in warning[0] and "(run.yaml: health)" in warning[0]
-    health = yaml.safe_load((out / "run.yaml").read_text())["health"]
-    assert not health["final_consistent"] and health["final_warning"] and (out / "trajectory.tum").is_file()
+    assert not health["final_consistent"] and "at the optimum" in health["final_warning"]
 
 
 class _IndeterminateOnce:

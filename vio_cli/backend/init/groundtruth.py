@@ -12,6 +12,7 @@ import numpy as np
 
 from vio_cli.backend.init.context import InitContext
 from vio_cli.backend.init.state import InitialState
+from vio_cli.backend.init.static import still_gyro_bias
 from vio_cli.data import GroundTruth, interpolate_groundtruth
 from vio_cli.imu.still import NotStill, still_period
 from vio_cli.io.errors import InputError
@@ -40,7 +41,7 @@ def initial_state(context: InitContext) -> InitialState:
     period = still_period(context.imu, context.t_ns, context.cfg.static_init)
     if isinstance(period, NotStill):
         return state
-    return replace(state, bias_gyro=context.imu.gyro[period.i0:period.i1].mean(axis=0), bias_sigmas=None,
+    return replace(state, bias_gyro=still_gyro_bias(context.imu, period), bias_sigmas=None,
                    reason="--init groundtruth asked for; the gyro bias from the still period (the ground truth "
                           "has none)")
 

@@ -12,7 +12,7 @@ from vio_cli.backend.init.state import InitialState
 from vio_cli.data import ImuSamples
 from vio_cli.geometry.rigid import gravity_aligned_rotation
 from vio_cli.imu.config import StaticInitConfig
-from vio_cli.imu.still import NotStill, still_period
+from vio_cli.imu.still import NotStill, StillPeriod, still_period
 from vio_cli.io.errors import InputError
 
 NEEDS = ("imu",)
@@ -29,6 +29,11 @@ def initial_state(context: InitContext) -> InitialState:
 
     return state_at(context.imu, context.t_ns, context.cfg.static_init, context.dataset.file("imu"),
                     (STATIC_TILT_SIGMA, min(PRIOR_ROTATION_SIGMA), PRIOR_POSITION_SIGMA))
+
+
+def still_gyro_bias(imu: ImuSamples, period: StillPeriod) -> np.ndarray:
+    """The gyro bias a still period measures: its mean rate (the platform does not turn)."""
+    return imu.gyro[period.i0:period.i1].mean(axis=0)
 
 
 def state_at(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | Path | None = None,
@@ -54,5 +59,5 @@ def state_at(imu: ImuSamples, t_ns: int, cfg: StaticInitConfig, path: str | Path
         pose_cov = np.zeros((6, 6))  # Pose3 tangent: rotation about the body axes (R^T cov_W R), position
         pose_cov[:3, :3] = R.T @ np.diag([tilt**2, tilt**2, yaw**2]) @ R
         pose_cov[3:, 3:] = position**2 * np.eye(3)
-    return InitialState(int(t_ns), R, np.zeros(3), np.zeros(3), imu.gyro[i0:i1].mean(axis=0), np.zeros(3), "static",
+    return InitialState(int(t_ns), R, np.zeros(3), np.zeros(3), still_gyro_bias(imu, period), np.zeros(3), "static",
                         int(t[i0]), int(t[i1 - 1]), pose_covariance=pose_cov)
