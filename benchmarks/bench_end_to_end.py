@@ -27,9 +27,10 @@ largest while the platform moves (ground-truth speed > 5 cm/s or rotation > 0.3 
 length in keyframes (median, 90th percentile), the measured length over the simulator's bound (the keyframes
 from a track's first observation until its point leaves the image; the room is convex, so nothing occludes),
 final ATE (trajectory.tum) and real-time ATE (trajectory_newest.tum) in % of the path (posyaw) with their
-ratio to the ideal-tracks run, the stages' times (track, preintegrate, optimize; evaluation apart), the
+ratio to the ideal-tracks run, the stages' times (track, preintegrate, optimize; evaluation apart; with the
+back end beside the front end, pipeline.stream, optimize is what is left after the front end), the
 front end's wall time per frame (decoding included) and its parts, and the real-time factor of the three
-stages (the data's duration over their time). Then, for the back end's diagnosis, the real-time estimate's
+stages (the data's duration over their time). Then whether the back end ran beside the front end, and, for the back end's diagnosis, the real-time estimate's
 worst keyframes (t s from the first frame, error m) and its largest jumps (the growth of its error from the
 previous keyframe: where it breaks away, whatever the alignment), and the final estimate's worst keyframes.
 Timings are medians over --repeats runs; the machine's load is printed with them.
@@ -153,6 +154,8 @@ def worker(dataset: str, out: str, use_tracks: bool, config: Path) -> None:
                           execute=execute, use_dataset_tracks=use_tracks)
     doc = {"stages": {o.name: o.seconds for o in result.outcomes if o.status == "ran"},
            "wall_s": time.perf_counter() - t_start}
+    if "optimize" in summaries:  # the back end beside the front end (pipeline.stream), or why not
+        doc["streamed"] = summaries["optimize"].streamed
     if "track" in summaries:
         s = summaries["track"].result.stats
         parts = ("time", "decode", "detect", "track", "reject", "keyframe")
@@ -250,6 +253,7 @@ def measure(dataset: Path, out: Path, sim, runs: list[dict], use_tracks: bool) -
     doc["stages"] = {k: med(k) for k in ("track", "preintegrate", "optimize", "evaluate")}
     doc["realtime_factor"] = duration / sum(doc["stages"][k] for k in ("track", "preintegrate", "optimize"))
     doc["duration"] = duration
+    doc["streamed"] = "; ".join(sorted({r.get("streamed") or "stages one after the other" for r in runs}))
     if "frontend" in runs[0]:
         fe = {k: float(np.median([r["frontend"][k] for r in runs])) for k in runs[0]["frontend"]}
         fe["wall_ms"] = 1e3 * doc["stages"]["track"] / fe["frames"]
@@ -338,6 +342,7 @@ def main() -> None:
                                  + ", ".join(f"{t:.1f}: {e:.3f}" for t, e in d["realtime_jumps"])
                                  + "; final worst "
                                  + ", ".join(f"{t:.1f}: {e:.3f}" for t, e in d["final_worst"])
+                                 + f"; back end: {d['streamed']}"
                                  + ("; front end parts ms: " + ", ".join(
                                      f"{k} {d['frontend'][k + '_ms']:.2f}" for k in ("detect", "track", "reject",
                                                                                      "keyframe"))

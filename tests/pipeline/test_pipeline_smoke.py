@@ -230,3 +230,26 @@ def test_mcap_bad_requests_are_one_line(sample_run, tmp_path):
               tmp_path / "there.mcap")
     assert res.returncode == 2 and "there.mcap: exists already" in res.stderr, res.stderr
     assert (tmp_path / "there.mcap").read_bytes() == b"mine" and sorted(tmp_path.iterdir()) == [tmp_path / "there.mcap"]
+
+
+def test_a_streamed_run_writes_the_files_of_the_stages_run_one_after_the_other(sample_run, tmp_path, monkeypatch):
+    """vio run streams keyframes into a back end in a second process (pipeline.stream) on sequences of
+    STREAM_MIN_FRAMES frames or more; the sample is shorter, so the bound is lowered here. Every file but the
+    wall-clock ones is byte for byte that of the sample run, whose stages ran one after the other, and the
+    back end used what it estimated beside the front end (not a re-run from the files)."""
+    from vio_cli.config import load_config
+    from vio_cli.pipeline import stream
+    from vio_cli.pipeline.config import PipelineConfig
+    from vio_cli.pipeline.runner import run_pipeline
+
+    assert len(list((SAMPLE / "mav0" / "cam0" / "data").iterdir())) < stream.STREAM_MIN_FRAMES  # sample_run: staged
+    monkeypatch.setattr(stream, "STREAM_MIN_FRAMES", 0)
+    said: list[str] = []
+    config = REPO / "configs" / "pipeline.yaml"
+    run_pipeline(SAMPLE, tmp_path, load_config(PipelineConfig, config, []), config.parent, announce=said.append)
+    assert any(line.startswith("optimize:") and line.endswith("estimated beside the front end") for line in said), said
+    wall_clock = {"timing.csv", "frontend_timing.csv"}
+    files = sorted(p.name for p in sample_run.iterdir() if p.is_file() and p.name not in wall_clock)
+    assert "trajectory_newest.tum" in files and "run.yaml" in files
+    for name in files:
+        assert (tmp_path / name).read_bytes() == (sample_run / name).read_bytes(), name

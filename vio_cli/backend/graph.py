@@ -33,6 +33,7 @@ from vio_cli.backend.factors import (
     prior_factors,
 )
 from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe
+from vio_cli.data import Preintegrated
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import correct_for_bias, predict_state
 from vio_cli.io.errors import InputError
@@ -91,6 +92,7 @@ class GraphBuilder:
     def __init__(self, problem: BackendProblem, cfg: OptimizeConfig):
         self.problem = problem
         self.cfg = cfg
+        self.pre = problem.pre  # grows with extend()
         self.keyframe_times = keyframe_times(problem.pre, problem.pre_path)
         self.observations = observations_per_keyframe(problem.tracks, self.keyframe_times, problem.tracks_path)
         self.maker = SmartFactorMaker(problem.camera, cfg.vision)
@@ -113,6 +115,14 @@ class GraphBuilder:
         self.track_span = 0 if cfg.solver == "fixed-lag" else cfg.vision.max_track_span
         self.no_motion: dict[int, list] = {}  # keyframe -> [(factor, slot)] of its no-motion factors in the graph
 
+    def extend(self, pre: Preintegrated, feature_id: np.ndarray, uv: np.ndarray) -> None:
+        """One more keyframe, at the end of `pre` (the intervals so far, the last one new), observed at
+        `feature_id`, `uv` (its rows of tracks.csv): for a back end that takes keyframes as a front end
+        makes them (vio_cli.pipeline.stream)."""
+        self.pre = pre
+        self.keyframe_times = keyframe_times(pre)
+        self.observations.append((feature_id, uv))
+
     @property
     def num_keyframes(self) -> int:
         return len(self.keyframe_times)
@@ -126,7 +136,7 @@ class GraphBuilder:
     def _imu_factor_and_prediction(self, i: int, latest: KeyframeState):
         """IMU factor (i-1, i) and the predicted (pose_i, vel_i) from the estimate of i-1 (eq. 38)."""
         k = i - 1
-        pre = self.problem.pre
+        pre = self.pre
         if self.cfg.imu_factor == "gtsam":
             pim = gtsam_preintegration(self.problem.imu, int(pre.t_i_ns[k]), int(pre.t_j_ns[k]), self.pim_params,
                                        pre.bias_gyro[k], pre.bias_acc[k])
@@ -153,7 +163,7 @@ class GraphBuilder:
         if max(np.linalg.norm(latest.velocity), np.linalg.norm(predicted_velocity)) > nm.max_speed:
             return False
         bias_gyro, bias_acc = bias_vectors(latest.bias)
-        dR, _, _ = correct_for_bias(self.problem.pre, i - 1, bias_gyro, bias_acc)
+        dR, _, _ = correct_for_bias(self.pre, i - 1, bias_gyro, bias_acc)
         if np.linalg.norm(so3.log(dR)) > NO_MOTION_MAX_ROTATION_RAD:
             return False
         (ids_a, uv_a), (ids_b, uv_b) = self.observations[i - 1], self.observations[i]

@@ -157,93 +157,119 @@ def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.
                        f"{imu_after or vision_after}")
 
 
+class Estimator:
+    """The back end keyframe by keyframe: `add_keyframe(i)` adds keyframe i of the graph builder's keyframes
+    (their data may grow while it runs: GraphBuilder.extend, for `vio run` streaming keyframes from the
+    front end), `result()` the final estimate. `optimize` runs it over a whole problem."""
+
+    def __init__(self, problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn | None = None,
+                 on_update: Callable[[int, object], None] | None = None):
+        self.cfg, self.progress, self.on_update = cfg, progress, on_update
+        self.graph = GraphBuilder(problem, cfg)
+        self.solver = solver_class(cfg.solver)(cfg, self.graph)
+        self.steps_kf, self.steps_factors, self.steps_ms = [], [], []
+        self.realtime_ms, self.check_ms, self.repair_ms = [], [], []
+        self.newest_pose, self.newest_cov = [], []
+        self.imu_factors, self.events = [], []
+        self.latest = None
+        self.next_repair_ns = -np.inf
+        self.num_added = 0
+
+    def add_keyframe(self, i: int) -> None:
+        """Add keyframe i (the next one), solve, check and read the real-time view."""
+        cfg, graph, solver = self.cfg, self.graph, self.solver
+        kf_t = graph.keyframe_times
+        where = f"keyframe {i} (t = {kf_t[i]} ns)"
+        update = graph.keyframe(i, self.latest)
+        if update.imu_factor is not None:
+            self.imu_factors.append(update.imu_factor)
+        try:
+            added = solver.add_keyframe(update)
+        except GTSAM_ERRORS as exc:
+            raise BackendError(f"{where}: {describe_gtsam_error(exc, kf_t)}") from None
+        if added.renumbered is not None:
+            graph.remap_slots(added.renumbered)
+        graph.assign_slots(update, added.slots)
+        if added.step is not None:
+            self.steps_kf.append(i)
+            self.steps_factors.append(added.step.num_factors)
+            self.steps_ms.append(added.step.update_ms)
+            t0 = time.perf_counter()
+            spent_repairing = 0.0
+            if cfg.health.enabled:
+                try:
+                    health = _test_update(cfg, graph, solver, update)
+                    if not health.ok:
+                        event = HealthEvent(i, int(kf_t[i]), health.failed)
+                        if solver.repairs:
+                            # the cheap repair first; the whole graph where it did not pass, at most
+                            # once per REPAIR_COOLDOWN_S
+                            t_repair = time.perf_counter()
+                            event.actions = _repair(graph, solver, i, whole=False)
+                            event.recovered = _test_update(cfg, graph, solver, update).ok
+                            if not event.recovered and kf_t[i] >= self.next_repair_ns:
+                                event.actions += _repair(graph, solver, i, whole=True)
+                                event.recovered = _test_update(cfg, graph, solver, update).ok
+                                self.next_repair_ns = kf_t[i] + REPAIR_COOLDOWN_S * 1e9
+                            spent_repairing = time.perf_counter() - t_repair
+                            event.repair_ms = spent_repairing * 1e3
+                        self.events.append(event)
+                except GTSAM_ERRORS as exc:
+                    raise BackendError(f"{where}: health check: {describe_gtsam_error(exc, kf_t)}") from None
+            self.check_ms.append((time.perf_counter() - t0 - spent_repairing) * 1e3)
+            self.repair_ms.append(spent_repairing * 1e3)
+            t0 = time.perf_counter()
+            try:  # the real-time view of the keyframes solved for the first time
+                for k in range(len(self.newest_pose), i + 1):
+                    self.newest_pose.append(solver.estimate(k).pose)
+                    self.newest_cov.append(solver.marginal(X(k)))
+            except GTSAM_ERRORS as exc:
+                raise BackendError(f"{where}: marginal covariance: {describe_gtsam_error(exc, kf_t)}") from None
+            self.realtime_ms.append((time.perf_counter() - t0) * 1e3)
+            if self.on_update is not None:
+                self.on_update(i, solver)
+        self.latest = solver.latest()
+        check_state(i, int(kf_t[i]), self.latest, cfg)
+        self.num_added = i + 1
+        if self.progress is not None:
+            self.progress(i + 1, graph.num_keyframes)
+
+    def result(self) -> OptimizeResult:
+        """The final estimate of the keyframes added (and its test: _final_test)."""
+        cfg, graph, solver, events = self.cfg, self.graph, self.solver, self.events
+        kf_t, n = graph.keyframe_times, self.num_added
+        try:
+            final = solver.finish()
+        except GTSAM_ERRORS as exc:
+            raise BackendError(f"final marginals: {describe_gtsam_error(exc, kf_t)}") from None
+        health = {"enabled": cfg.health.enabled, "failed_updates": len(events),
+                  "repaired": sum(e.recovered for e in events), "events": [e.as_dict() for e in events]}
+        if cfg.health.enabled and solver.final_is_joint:
+            final = _final_test(graph, solver, final, self.imu_factors, kf_t, events, health)
+        biases = [bias_vectors(s.bias) for s in final.states]
+        newest_pose = self.newest_pose
+        return OptimizeResult(
+            t_ns=np.asarray(kf_t[:n], np.int64), R=np.array([s.pose.rotation().matrix() for s in final.states]),
+            p=np.array([s.pose.translation() for s in final.states]), v=np.array([s.velocity for s in final.states]),
+            bias_gyro=np.array([b[0] for b in biases]), bias_acc=np.array([b[1] for b in biases]),
+            pose_cov=final.pose_cov, timing_keyframe=np.array(self.steps_kf),
+            timing_num_factors=np.array(self.steps_factors), timing_update_ms=np.array(self.steps_ms),
+            pose_cov_newest=np.array(self.newest_cov),
+            R_newest=np.array([q.rotation().matrix() for q in newest_pose]),
+            p_newest=np.array([q.translation() for q in newest_pose]),
+            stats=dict(smart_factors=graph.num_vision_factors, keyframes=n, still_keyframes=graph.num_still_keyframes,
+                       **graph.vision_summary(final.values),
+                       covariance_ms=np.array(self.realtime_ms), **final.stats),
+            timing_check_ms=np.array(self.check_ms), timing_repair_ms=np.array(self.repair_ms), health=health)
+
+
 def optimize(problem: BackendProblem, cfg: OptimizeConfig, progress: ProgressFn | None = None,
              on_update: Callable[[int, object], None] | None = None) -> OptimizeResult:
     """Run the back end on `problem`; `progress(i, n)` is called after each keyframe, and
     `on_update(i, solver)` after each solver step at keyframe i (studies read the whole current estimate
     there with solver.estimate(k), e.g. the paper's Fig. 10 history of the smoothed biases)."""
-    graph = GraphBuilder(problem, cfg)
-    solver = solver_class(cfg.solver)(cfg, graph)
-    kf_t = graph.keyframe_times
-    n = graph.num_keyframes
-    steps_kf, steps_factors, steps_ms, realtime_ms, check_ms, repair_ms = [], [], [], [], [], []
-    newest_pose, newest_cov = [], []
-    imu_factors, events = [], []
-    latest = None
-    next_repair_ns = -np.inf
+    estimator = Estimator(problem, cfg, progress, on_update)
     with _garbage_collector_paused():
-        for i in range(n):
-            where = f"keyframe {i} (t = {kf_t[i]} ns)"
-            update = graph.keyframe(i, latest)
-            if update.imu_factor is not None:
-                imu_factors.append(update.imu_factor)
-            try:
-                added = solver.add_keyframe(update)
-            except GTSAM_ERRORS as exc:
-                raise BackendError(f"{where}: {describe_gtsam_error(exc, kf_t)}") from None
-            if added.renumbered is not None:
-                graph.remap_slots(added.renumbered)
-            graph.assign_slots(update, added.slots)
-            if added.step is not None:
-                steps_kf.append(i)
-                steps_factors.append(added.step.num_factors)
-                steps_ms.append(added.step.update_ms)
-                t0 = time.perf_counter()
-                spent_repairing = 0.0
-                if cfg.health.enabled:
-                    try:
-                        health = _test_update(cfg, graph, solver, update)
-                        if not health.ok:
-                            event = HealthEvent(i, int(kf_t[i]), health.failed)
-                            if solver.repairs:
-                                # the cheap repair first; the whole graph where it did not pass, at most
-                                # once per REPAIR_COOLDOWN_S
-                                t_repair = time.perf_counter()
-                                event.actions = _repair(graph, solver, i, whole=False)
-                                event.recovered = _test_update(cfg, graph, solver, update).ok
-                                if not event.recovered and kf_t[i] >= next_repair_ns:
-                                    event.actions += _repair(graph, solver, i, whole=True)
-                                    event.recovered = _test_update(cfg, graph, solver, update).ok
-                                    next_repair_ns = kf_t[i] + REPAIR_COOLDOWN_S * 1e9
-                                spent_repairing = time.perf_counter() - t_repair
-                                event.repair_ms = spent_repairing * 1e3
-                            events.append(event)
-                    except GTSAM_ERRORS as exc:
-                        raise BackendError(f"{where}: health check: {describe_gtsam_error(exc, kf_t)}") from None
-                check_ms.append((time.perf_counter() - t0 - spent_repairing) * 1e3)
-                repair_ms.append(spent_repairing * 1e3)
-                t0 = time.perf_counter()
-                try:  # the real-time view of the keyframes solved for the first time
-                    for k in range(len(newest_pose), i + 1):
-                        newest_pose.append(solver.estimate(k).pose)
-                        newest_cov.append(solver.marginal(X(k)))
-                except GTSAM_ERRORS as exc:
-                    raise BackendError(f"{where}: marginal covariance: {describe_gtsam_error(exc, kf_t)}") from None
-                realtime_ms.append((time.perf_counter() - t0) * 1e3)
-                if on_update is not None:
-                    on_update(i, solver)
-            latest = solver.latest()
-            check_state(i, int(kf_t[i]), latest, cfg)
-            if progress is not None:
-                progress(i + 1, n)
-        try:
-            final = solver.finish()
-        except GTSAM_ERRORS as exc:
-            raise BackendError(f"final marginals: {describe_gtsam_error(exc, kf_t)}") from None
-    health = {"enabled": cfg.health.enabled, "failed_updates": len(events),
-              "repaired": sum(e.recovered for e in events), "events": [e.as_dict() for e in events]}
-    if cfg.health.enabled and solver.final_is_joint:
-        final = _final_test(graph, solver, final, imu_factors, kf_t, events, health)
-    biases = [bias_vectors(s.bias) for s in final.states]
-    return OptimizeResult(
-        t_ns=np.asarray(kf_t[:n], np.int64), R=np.array([s.pose.rotation().matrix() for s in final.states]),
-        p=np.array([s.pose.translation() for s in final.states]), v=np.array([s.velocity for s in final.states]),
-        bias_gyro=np.array([b[0] for b in biases]), bias_acc=np.array([b[1] for b in biases]),
-        pose_cov=final.pose_cov, timing_keyframe=np.array(steps_kf), timing_num_factors=np.array(steps_factors),
-        timing_update_ms=np.array(steps_ms), pose_cov_newest=np.array(newest_cov),
-        R_newest=np.array([q.rotation().matrix() for q in newest_pose]),
-        p_newest=np.array([q.translation() for q in newest_pose]),
-        stats=dict(smart_factors=graph.num_vision_factors, keyframes=n, still_keyframes=graph.num_still_keyframes,
-                   **graph.vision_summary(final.values),
-                   covariance_ms=np.array(realtime_ms), **final.stats),
-        timing_check_ms=np.array(check_ms), timing_repair_ms=np.array(repair_ms), health=health)
+        for i in range(estimator.graph.num_keyframes):
+            estimator.add_keyframe(i)
+        return estimator.result()

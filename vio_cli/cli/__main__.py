@@ -2,4 +2,5 @@
 
 from vio_cli.cli.main import main
 
-main()
+if __name__ == "__main__":  # (not when a worker process, e.g. vio run's back end, imports it)
+    main()

@@ -31,6 +31,7 @@ from vio_cli.frontend.detection import FeatureDetector
 from vio_cli.frontend.fixed_regions import FixedRegionFilter
 from vio_cli.frontend.frame_stats import FrameStats, PhaseClock, frontend_stats
 from vio_cli.frontend.gyro import FrameRotations
+from vio_cli.frontend.keyframe_rows import KeyframeRows
 from vio_cli.frontend.keyframes import KeyframePolicy
 from vio_cli.frontend.klt import KltTracker
 from vio_cli.frontend.live_tracks import LiveTracks
@@ -99,6 +100,10 @@ class FeatureTracker:
         self.live = LiveTracks.empty()
         self.next_id = 0
         self._clock = PhaseClock()  # of the frame being processed
+
+    def pending_ids(self) -> np.ndarray:
+        """The ids of the tracks that may be observed again: alive, or lost and kept for a re-try."""
+        return np.concatenate([self.live.ids, *(group.tracks.ids for group in self.klt.lost)])
 
     def _epipolar_inliers(self, uv_prev: np.ndarray, uv_cur: np.ndarray, R_prev_cur: np.ndarray | None,
                           threshold_px: float) -> np.ndarray:
@@ -218,7 +223,8 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
                    R_BC: np.ndarray | None = None, imu: ImuSamples | None = None,
                    frame_times_ns: np.ndarray | None = None, record_all_frames: bool = False,
                    on_frame: Callable[[FrameReport], None] | None = None,
-                   warn: Callable[[str], None] | None = None) -> TrackingResult:
+                   warn: Callable[[str], None] | None = None,
+                   on_keyframe: Callable[[int, np.ndarray, np.ndarray], None] | None = None) -> TrackingResult:
     """Track features through `frames` (time order); keyframe observations in, tracks.csv rows out.
 
     R_BC is cam0's rotation in the body (IMU) frame (T_BS[:3, :3]); with `imu` given (gyro bias
@@ -226,7 +232,10 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
     predicted from the gyro rotation, and outlier rejection and parallax use it (with use_gyro
     false the gyro is not used at all: the camera-IMU rotation may be unknown, see vio calibrate).
     frame_times_ns (all frames that may come) lets the gyro be integrated once for the whole
-    sequence instead of per frame pair.
+    sequence instead of per frame pair. on_keyframe(t_ns, feature ids, uv) is called with the rows of each
+    keyframe of tracks.csv as soon as they are final (keyframe_rows.KeyframeRows), in time order; the
+    tracks found fixed in the image at the end of the sequence may remove some (the returned tracks have
+    the last word).
     """
     cv2.setNumThreads(config.opencv_threads)
     tracker = FeatureTracker(camera, config)
@@ -235,6 +244,7 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
     frame_stats: list[FrameStats] = []
     decode_ms: list[float] = []
     prev_t: int | None = None
+    rows = KeyframeRows(MIN_TRACK_KEYFRAMES) if on_keyframe is not None else None
     for frame in frames:
         R_prev_cur, turn = rotations.between(prev_t, frame.t_ns)
         report = tracker.process(frame.t_ns, frame.image, R_prev_cur, turn)
@@ -251,6 +261,10 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
             kf_t.append(np.full(n, frame.t_ns))
             kf_ids.append(report.feature_id)
             kf_uv.append(report.undistorted_uv)
+            if rows is not None:
+                for released in rows.keyframe(frame.t_ns, report.feature_id, report.undistorted_uv,
+                                               tracker.pending_ids()):
+                    on_keyframe(*released)
         if record_all_frames and n:
             all_t.append(np.full(n, frame.t_ns))
             all_ids.append(report.feature_id)
@@ -259,6 +273,9 @@ def track_sequence(frames: Iterable[Frame], camera: CameraModel, config: Fronten
             on_frame(report)
     if not frame_stats:
         raise InputError(None, "no frames to track")
+    if rows is not None:
+        for released in rows.finish():
+            on_keyframe(*released)
     tracks = tracker.fixed.select_output(_concat_tracks(kf_t, kf_ids, kf_uv))
     tracks = keep_long_tracks(tracks, MIN_TRACK_KEYFRAMES)
     all_frames = _concat_tracks(all_t, all_ids, all_uv) if record_all_frames else None

@@ -34,6 +34,15 @@ class _AboutFile:
         where = "" if self.path is None else self.path + (f":{line}" if line is not None else "")
         super().__init__(f"{where}: {problem}" if where else problem)
 
+    def __reduce__(self):  # picklable whatever the subclass's __init__: a worker process's error, as raised
+        return _rebuild_about_file, (type(self), self.path, self.problem, self.line)
+
+
+def _rebuild_about_file(cls, path: str | None, problem: str, line: int | None):
+    error = cls.__new__(cls)
+    _AboutFile.__init__(error, path, problem, line)
+    return error
+
 
 class VioError(_AboutFile, Exception):
     """A failure the CLI reports as one line: str(err) is the message, exit_code the CLI's exit code."""

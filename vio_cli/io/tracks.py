@@ -47,8 +47,12 @@ def read_tracks(path: str | Path) -> Tracks:
                   camera_id=camera)
 
 
+def _row_order(tracks: Tracks) -> np.ndarray:
+    return np.lexsort((tracks.feature_id, tracks.camera_id, tracks.t_ns))
+
+
 def format_tracks(tracks: Tracks) -> str:
-    order = np.lexsort((tracks.feature_id, tracks.camera_id, tracks.t_ns))
+    order = _row_order(tracks)
     if np.any(tracks.camera_id != 0):
         lines = [TRACKS_HEADER_CAMERAS]
         for t, c, f, (u, v) in zip(tracks.t_ns[order], tracks.camera_id[order], tracks.feature_id[order],
@@ -59,6 +63,15 @@ def format_tracks(tracks: Tracks) -> str:
         for t, f, (u, v) in zip(tracks.t_ns[order], tracks.feature_id[order], tracks.uv[order]):
             lines.append(f"{int(t)},{int(f)},{u:.6f},{v:.6f}")
     return "\n".join(lines) + "\n"
+
+
+def as_written(tracks: Tracks) -> Tracks:
+    """The rows as read_tracks reads them back from format_tracks' text: in the file's order, u and v to
+    its 6 decimals (for a consumer of the rows that must see what a reader of the file sees)."""
+    order = _row_order(tracks)
+    uv = np.array([float(f"{x:.6f}") for x in tracks.uv[order].ravel().tolist()]).reshape(-1, 2)
+    return Tracks(t_ns=tracks.t_ns[order], feature_id=tracks.feature_id[order], uv=uv,
+                  camera_id=tracks.camera_id[order])
 
 
 def write_tracks(path: str | Path, tracks: Tracks) -> None:

@@ -160,6 +160,7 @@ class OptimizeRun:
     solver: str
     imu_factor: str
     initialisation_s: float  # wall-clock time of the --init (timing.csv's initialisation_s)
+    streamed: str = ""  # `vio run` streaming keyframes into the back end (pipeline.stream): how it went
 
     def describe(self) -> str:
         init = self.run_info["initial_state"]
@@ -168,13 +169,15 @@ class OptimizeRun:
         return (f"init {init['source']}{start} in {self.initialisation_s:.1f} s{chosen}; "
                 f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
                 f"median update {np.median(self.result.timing_update_ms):.2f} ms ({self.solver}, imu factor "
-                f"{self.imu_factor}) -> {self.out_dir}")
+                f"{self.imu_factor}) -> {self.out_dir}" + (f"; {self.streamed}" if self.streamed else ""))
 
 
 def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | Path, out_dir: str | Path,
-                 cfg: OptimizeConfig, hooks: Hooks = SILENT) -> OptimizeRun:
+                 cfg: OptimizeConfig, hooks: Hooks = SILENT, streamed=None) -> OptimizeRun:
     """Estimate every keyframe state of DATASET and write the output folder (all files or none).
-    BackendError (a NumericalError, exit 3) on a numerical failure."""
+    BackendError (a NumericalError, exit 3) on a numerical failure. `streamed`: the estimate `vio run`
+    built while the front end ran (pipeline.stream.StreamedEstimate), used where the files hold what it was
+    given."""
     check_output_dir(out_dir)  # fail before the optimisation, not after it
     refuse_writing_over_inputs([Path(out_dir) / name for name in (*OUTPUT_FILES, SMOOTHED_COVARIANCE_FILE)],
                                [preintegrated, tracks, *dataset_files(open_dataset(dataset))])
@@ -194,7 +197,13 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
             started = time.perf_counter()
         hooks.progress("optimize", i, n, f"{i / max(time.perf_counter() - started, 1e-9):.1f} kf/s")
 
-    res = optimize(problem, cfg, progress)
+    res = streamed.result_for(problem) if streamed is not None else None
+    how = ""
+    if streamed is not None:
+        how = ("estimated beside the front end" if res is not None else
+               f"estimated again from the files ({streamed.given_up})")
+    if res is None:
+        res = optimize(problem, cfg, progress)
     warn_recovered(res.health, hooks)
     if not cfg.imu_only and res.stats.get("smart_factors", 0) == 0:
         raise InputError(tracks, "no track made a vision factor (too little parallax or too short): the estimate "
@@ -202,4 +211,4 @@ def run_optimize(dataset: str | Path, preintegrated: str | Path, tracks: str | P
     info = run_info(dataset, cfg, problem, inputs, res, warnings)
     write_optimize_outputs(out_dir, res, info, smoothed_covariance=cfg.output.smoothed_covariance,
                            initialisation_s=problem.initial.seconds)
-    return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor, problem.initial.seconds)
+    return OptimizeRun(res, info, Path(out_dir), cfg.solver, cfg.imu_factor, problem.initial.seconds, how)

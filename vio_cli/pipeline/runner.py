@@ -139,6 +139,18 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
             params["source"] = {k: list(v) if isinstance(v, tuple) else v for k, v in source_options.items()}
         stages.append(PlannedStage(spec, inputs, tuple(out_dir / name for name in spec.writes), params, run))
 
+    # the back end beside the front end (pipeline.stream), when both run: started by the track stage, its
+    # run collected by the optimize stage; a stage between them that fails stops it (run_pipeline)
+    streaming: dict = {}
+
+    def streamed_backend():
+        from vio_cli.pipeline.stream import StreamedBackend, StreamJob, streams
+
+        frames = len(ds.camera_frames().t_ns) // frontend_cfg.image.stride
+        if not streams(opt_cfg, frames, bias_from_gt, not source_options):
+            return None
+        return StreamedBackend(StreamJob(str(dataset), str(out_dir), imu_cfg, opt_cfg))
+
     if use_dataset_tracks:
         if TRACK.name in stage_overrides:
             raise ConfigError("--set", f"key 'track.{stage_overrides[TRACK.name][0].split('=')[0]}': the front end "
@@ -153,7 +165,16 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
         def track(hooks):
             from vio_cli.pipeline.track import run_track
-            return run_track(source, tracks, frontend_cfg, hooks=hooks)
+            backend = streamed_backend()
+            try:
+                run = run_track(source, tracks, frontend_cfg, hooks=hooks,
+                                on_keyframe=None if backend is None else backend.keyframe)
+            except BaseException:
+                if backend is not None:
+                    backend.close()
+                raise
+            streaming["backend"] = backend
+            return run
 
         plan(TRACK, path, {}, track, tracks)
 
@@ -167,8 +188,13 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
     def preintegrate(hooks):
         from vio_cli.pipeline.preintegrate import KeyframeSchedule, run_preintegrate
-        return run_preintegrate(source, pre, imu_cfg, KeyframeSchedule(file=tracks),
-                                bias_from_groundtruth=bias_from_gt, hooks=hooks)
+        try:
+            return run_preintegrate(source, pre, imu_cfg, KeyframeSchedule(file=tracks),
+                                    bias_from_groundtruth=bias_from_gt, hooks=hooks)
+        except BaseException:
+            if "backend" in streaming:  # the back end waits for these files: stop it
+                streaming.pop("backend").close()
+            raise
 
     plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, preintegrate, tracks,
          preintegration_bias=cfg.preintegration_bias)
@@ -181,6 +207,9 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
 
     def optimize(hooks):
         from vio_cli.pipeline.optimize import run_optimize
+        backend = streaming.pop("backend", None)
+        if backend is not None:
+            return backend.finish(pre, tracks, hooks)
         return run_optimize(source, pre, tracks, out_dir, opt_cfg, hooks=hooks)
 
     plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, optimize, tracks,

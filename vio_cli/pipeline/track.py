@@ -35,9 +35,11 @@ from vio_cli.pipeline.hooks import SILENT, Hooks
 
 def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_all_frames: bool = False,
                   on_frame: Callable[[FrameReport], None] | None = None, warn: Callable[[str], None] | None = None,
-                  on_start: Callable[[int], None] | None = None) -> TrackingResult:
+                  on_start: Callable[[int], None] | None = None,
+                  on_keyframe: Callable[[int, np.ndarray, np.ndarray], None] | None = None) -> TrackingResult:
     """The front end on a dataset's cam0 images and imu0 gyro (in memory; nothing is written).
-    on_start(n) is called with the number of frames before the first one is tracked."""
+    on_start(n) is called with the number of frames before the first one is tracked; on_keyframe:
+    tracker.track_sequence's."""
     if isinstance(dataset, (str, Path)):
         dataset = open_dataset(dataset)
     sensor = dataset.camera_sensor()
@@ -63,7 +65,7 @@ def track_dataset(dataset: Dataset | str | Path, config: FrontendConfig, record_
                                         config.image.read_ahead_frames)) as frames:
         result = track_sequence(frames, camera, config, R_BC=sensor.T_BS[:3, :3], imu=imu,
                                 frame_times_ns=frame_list.t_ns, record_all_frames=record_all_frames,
-                                on_frame=on_frame, warn=about("camera_sensor"))
+                                on_frame=on_frame, warn=about("camera_sensor"), on_keyframe=on_keyframe)
     return dataclasses.replace(result, gyro_bias=bias)
 
 
@@ -119,11 +121,13 @@ def check_debug_dir(debug_dir: Path) -> None:
 
 
 def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig, *, debug_dir: str | Path | None = None,
-              hooks: Hooks = SILENT) -> TrackRun:
+              hooks: Hooks = SILENT, on_keyframe: Callable[[int, np.ndarray, np.ndarray], None] | None = None
+              ) -> TrackRun:
     """Track DATASET's frames and write tracks.csv at out_path, frontend_stats.csv and frontend_timing.csv
     beside it (all three or none: an interrupt leaves the old set or the new one); with
     debug_dir, every frame with its tracks drawn as PNGs there, written into a staging folder that
-    takes debug_dir's place only once the tracks are written (a failure leaves no folder behind)."""
+    takes debug_dir's place only once the tracks are written (a failure leaves no folder behind);
+    on_keyframe: tracker.track_sequence's."""
     out_path = Path(out_path)
     opened = open_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
     refuse_writing_over_inputs([out_path, stats_path_beside(out_path), timing_path_beside(out_path)],
@@ -163,7 +167,8 @@ def run_track(dataset: str | Path, out_path: str | Path, config: FrontendConfig,
     with contextlib.ExitStack() as stack:
         debug_stage = None if debug_dir is None else stack.enter_context(atomic_output_dir(debug_dir, replace=True))
         with collect_input_warnings() as found:  # the readers' warnings about the inputs, counted with the rest
-            result = track_dataset(dataset, config, on_frame=on_frame, warn=warn, on_start=on_start)
+            result = track_dataset(dataset, config, on_frame=on_frame, warn=warn, on_start=on_start,
+                                   on_keyframe=on_keyframe)
         warnings += [w for w in found if w not in warnings]
         if len(result.tracks) == 0:
             raise InputError(dataset, "no feature track spans two keyframes (too few frames or no texture?)")
