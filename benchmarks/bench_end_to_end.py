@@ -30,9 +30,10 @@ final ATE (trajectory.tum) and real-time ATE (trajectory_newest.tum) in % of the
 ratio to the ideal-tracks run, the stages' times (track, preintegrate, optimize; evaluation apart; with the
 back end beside the front end, pipeline.stream, optimize is what is left after the front end), the
 front end's wall time per frame (decoding included) and its parts, and the real-time factor of the three
-stages (the data's duration over their time). Then whether the back end ran beside the front end, and, for the back end's diagnosis, the real-time estimate's
-worst keyframes (t s from the first frame, error m) and its largest jumps (the growth of its error from the
-previous keyframe: where it breaks away, whatever the alignment), and the final estimate's worst keyframes.
+stages (the data's duration over their time). Then whether the back end ran beside the front end, and,
+for the back end's diagnosis, the real-time estimate's worst keyframes (t s from the first frame, error m)
+and its largest jumps (the growth of its error from the previous keyframe: where it breaks away, whatever
+the alignment), and the final estimate's worst keyframes.
 Timings are medians over --repeats runs; the machine's load is printed with them.
 """
 

@@ -72,7 +72,8 @@ def test_a_start_that_needs_the_tracks_is_not_streamed(sample_files, tmp_path):
 
 
 def test_the_back_end_process_error_is_raised_as_it_was_raised_there(tmp_path):
-    backend = StreamedBackend(StreamJob(str(tmp_path / "nowhere"), str(tmp_path / "out"), ImuConfig(), OptimizeConfig()))
+    job = StreamJob(str(tmp_path / "nowhere"), str(tmp_path / "out"), ImuConfig(), OptimizeConfig())
+    backend = StreamedBackend(job)
     with pytest.raises(InputError) as raised:
         backend.finish(tmp_path / "preintegrated.npz", tmp_path / "tracks.csv")
     assert str(tmp_path / "nowhere") in str(raised.value) and raised.value.exit_code == 2

@@ -20,10 +20,10 @@ import os
 import subprocess
 import sys
 from dataclasses import dataclass, fields, replace
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import numpy as np
-from multiprocessing.connection import Connection
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.imu.config import ImuConfig
@@ -61,9 +61,10 @@ class StreamedBackend:
         to_child, from_parent = os.pipe()
         from_child, to_parent = os.pipe()
         package_root = str(Path(__file__).resolve().parents[2])  # this vio_cli, installed or not
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (package_root, os.environ.get("PYTHONPATH"))))}
-        self.process = subprocess.Popen([sys.executable, "-m", "vio_cli.pipeline.stream", str(to_child), str(to_parent)],
-                                        pass_fds=(to_child, to_parent), env=env, stdin=subprocess.DEVNULL)
+        path = os.pathsep.join(filter(None, (package_root, os.environ.get("PYTHONPATH"))))
+        env = {**os.environ, "PYTHONPATH": path}
+        command = [sys.executable, "-m", "vio_cli.pipeline.stream", str(to_child), str(to_parent)]
+        self.process = subprocess.Popen(command, pass_fds=(to_child, to_parent), env=env, stdin=subprocess.DEVNULL)
         os.close(to_child)
         os.close(to_parent)
         self.send = Connection(from_parent, readable=False)
