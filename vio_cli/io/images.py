@@ -16,6 +16,7 @@ import numpy as np
 from vio_cli.data import CameraFrames, Frame
 from vio_cli.io.atomic import atomic_output
 from vio_cli.io.errors import InputError, warn_input
+from vio_cli.io.png import decode_gray8_png
 
 Warn = Callable[[str], None]
 Item = TypeVar("Item")
@@ -85,6 +86,9 @@ def decode_image(path: Path) -> np.ndarray | None:
 
 def decode_gray(data: np.ndarray) -> np.ndarray | None:
     """Encoded image bytes (PNG, JPEG, ...) as 8-bit grayscale, or None if they do not decode."""
+    image = decode_gray8_png(data)  # a EuRoC camera's PNG, in half OpenCV's time (vio_cli.io.png)
+    if image is not None:
+        return image
     # libpng reports a broken file on stderr by itself; we report it (once, naming the file) instead
     level = cv2.utils.logging.getLogLevel()
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
