@@ -33,19 +33,20 @@ def exp_coefficients(t2: float):
     return a, b, c
 
 
-@numba.vectorize(["float64(float64)"], cache=True)
-def exp_coefficient_a(t2):  # pragma: no cover (compiled)
-    return exp_coefficients(t2)[0]
+@numba.njit(cache=True)
+def _exp_coefficients_into(t2, a, b, c):  # pragma: no cover (compiled)
+    for i in range(t2.size):
+        a[i], b[i], c[i] = exp_coefficients(t2[i])
 
 
-@numba.vectorize(["float64(float64)"], cache=True)
-def exp_coefficient_b(t2):  # pragma: no cover (compiled)
-    return exp_coefficients(t2)[1]
-
-
-@numba.vectorize(["float64(float64)"], cache=True)
-def exp_coefficient_c(t2):  # pragma: no cover (compiled)
-    return exp_coefficients(t2)[2]
+def exp_coefficient_arrays(t2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, b, c) of exp_coefficients for every squared angle of t2 (any shape). (Compiled loops over flat
+    arrays, not numba.vectorize: a vectorised ufunc costs a tenth of a second to load from numba's cache,
+    in every process that imports this module.)"""
+    t2 = np.asarray(t2, dtype=np.float64)  # (0-d stays 0-d; ascontiguousarray would make it 1-d)
+    a, b, c = (np.empty(t2.shape) for _ in range(3))
+    _exp_coefficients_into(t2.reshape(-1), a.reshape(-1), b.reshape(-1), c.reshape(-1))
+    return a, b, c
 
 
 @numba.njit(cache=True, inline="always")
@@ -117,9 +118,18 @@ def jr_inverse_coefficient(t2: float) -> float:
     return 1.0 / t2 - 1.0 / (2.0 * t * np.tan(0.5 * t))
 
 
-@numba.vectorize(["float64(float64)"], cache=True)
-def jr_inverse_coefficient_d(t2):  # pragma: no cover (compiled)
-    return jr_inverse_coefficient(t2)
+@numba.njit(cache=True)
+def _jr_inverse_coefficients_into(t2, d):  # pragma: no cover (compiled)
+    for i in range(t2.size):
+        d[i] = jr_inverse_coefficient(t2[i])
+
+
+def jr_inverse_coefficient_array(t2: np.ndarray) -> np.ndarray:
+    """jr_inverse_coefficient of every squared angle of t2 (any shape)."""
+    t2 = np.asarray(t2, dtype=np.float64)  # (0-d stays 0-d; ascontiguousarray would make it 1-d)
+    d = np.empty(t2.shape)
+    _jr_inverse_coefficients_into(t2.reshape(-1), d.reshape(-1))
+    return d
 
 
 @numba.njit(cache=True, inline="always")
@@ -156,6 +166,15 @@ def log_rotation(R, out):
     out[0], out[1], out[2] = f * sx, f * sy, f * sz
 
 
-@numba.guvectorize(["void(float64[:, :], float64[:])"], "(n,n)->(n)", cache=True)
-def log_rotations(R, out):  # pragma: no cover (compiled)
-    log_rotation(R, out)
+@numba.njit(cache=True)
+def _log_rotations_into(R, out):  # pragma: no cover (compiled)
+    for i in range(R.shape[0]):
+        log_rotation(R[i], out[i])
+
+
+def log_rotations(R: np.ndarray) -> np.ndarray:
+    """log_rotation of every rotation of R (..., 3, 3): (..., 3)."""
+    R = np.asarray(R, dtype=np.float64)
+    out = np.empty(R.shape[:-1])
+    _log_rotations_into(R.reshape(-1, 3, 3), out.reshape(-1, 3))
+    return out

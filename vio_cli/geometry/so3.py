@@ -44,11 +44,7 @@ def vee(S: np.ndarray) -> np.ndarray:
 def _angle_coefficients(phi: np.ndarray):
     """theta^2 and the coefficients a, b, c shared by Exp and Jr (vio_cli.geometry.kernels)."""
     t2 = np.einsum("...i,...i->...", phi, phi)
-    k = _kernels()
-    # the compiled loops evaluate both branches of the series switch-over (vectorised, then
-    # selected), so 0/0 in the discarded one raises numpy's floating-point flags: not an error
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return t2, k.exp_coefficient_a(t2), k.exp_coefficient_b(t2), k.exp_coefficient_c(t2)
+    return (t2, *_kernels().exp_coefficient_arrays(t2))
 
 
 def exp(phi: np.ndarray) -> np.ndarray:
@@ -80,8 +76,7 @@ def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
     I + W/2 + d W^2 (the coefficient d from vio_cli.geometry.kernels.jr_inverse_coefficient)."""
     phi = np.asarray(phi, dtype=float)
     t2 = np.einsum("...i,...i->...", phi, phi)
-    with np.errstate(invalid="ignore", divide="ignore"):  # compiled branches evaluated speculatively
-        d = _kernels().jr_inverse_coefficient_d(t2)
+    d = _kernels().jr_inverse_coefficient_array(t2)
     W = hat(phi)
     return np.eye(3) + 0.5 * W + np.asarray(d)[..., None, None] * (W @ W)
 
