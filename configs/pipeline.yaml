@@ -9,3 +9,4 @@ evaluate: evaluate.yaml    # ... of vio evaluate
 preintegration_bias: zero  # bias the preintegration linearises about: zero, or the ground truth's (studies)
 init: auto                 # first state of the back end (optimize's init): auto, static, visual-inertial or groundtruth
 align: posyaw              # ATE alignment of vio evaluate
+stream: true               # run the back end beside the front end where it can (same files, sooner); false: the stages take turns

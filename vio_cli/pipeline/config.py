@@ -31,3 +31,7 @@ class PipelineConfig:
     init: InitRequest = setting("auto", "first state of the back end (optimize's init): auto, static, visual-inertial "
                                         "or groundtruth")
     align: AlignmentMethod = setting("posyaw", "ATE alignment of vio evaluate")
+    # the back end beside the front end, in a second process, where it can (pipeline.stream); the files are
+    # the same either way
+    stream: bool = setting(True, "run the back end beside the front end where it can (same files, sooner); false: "
+                                 "the stages take turns")

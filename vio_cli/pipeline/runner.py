@@ -147,7 +147,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         from vio_cli.pipeline.stream import StreamedBackend, StreamJob, streams
 
         frames = len(ds.camera_frames().t_ns) // frontend_cfg.image.stride
-        if not streams(opt_cfg, frames, bias_from_gt, not source_options):
+        if not (cfg.stream and streams(opt_cfg, frames, bias_from_gt, not source_options)):
             return None
         return StreamedBackend(StreamJob(str(dataset), str(out_dir), imu_cfg, opt_cfg))
 
