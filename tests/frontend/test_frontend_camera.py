@@ -167,3 +167,30 @@ def test_detection_spreads_and_respects_limits(euroc_v1_01_static):
         more = det.detect(image, live)
         assert 0 < len(more) <= 120 - len(live)
         assert np.linalg.norm(more[:, None] - live[None], axis=-1).min() >= 15.0 - 1.0
+
+
+def test_scene_motion_of_a_fisheyes_edge_is_measured_in_its_image():
+    """A fixed track is one whose image drift stays below a pixel while the rotation moves the scene there
+    (fixed_regions): the scene's motion must be in the image's own (distorted) pixels. In undistorted pixels a
+    fisheye's corner, 80 deg off the axis, moves tan-fold more, and live tracks there were dropped as fixed."""
+    from vio_cli.frontend.config import ImageConfig, TrackingConfig
+    from vio_cli.frontend.fixed_regions import FixedRegionFilter
+    from vio_cli.frontend.preprocess import Preprocessor
+
+    f, (w, h) = 300.0, (752, 480)  # the fisheye of benchmarks/bench_end_to_end.py (equidistant, no distortion)
+    cam = CameraModel(K=np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]]), distortion_model="equidistant",
+                      distortion=np.zeros(4), resolution=(w, h))
+    fixed = FixedRegionFilter(cam, TrackingConfig(), Preprocessor((w, h), ImageConfig(downscale=1)), 10.0)
+    raw = np.array([[w / 2 + 1, h / 2], [12.0, 10.0]])  # the centre, a corner (83 deg off the axis)
+    R = so3.exp(np.array([0.0, np.radians(0.5), 0.0]))
+    moved = fixed.scene_motion(cam.undistort(raw), R)
+
+    def project(bearing):  # equidistant: radius f * angle off the axis
+        angle = np.arccos(bearing[:, 2] / np.linalg.norm(bearing, axis=1))
+        direction = bearing[:, :2] / np.linalg.norm(bearing[:, :2], axis=1, keepdims=True)
+        return direction * f * angle[:, None] + [w / 2, h / 2]
+
+    bearings = cam.bearings(cam.undistort(raw))
+    expected = np.linalg.norm(project(bearings @ R) - raw, axis=1)  # R_C1C2: a bearing f1 in C1 is R^T f1 in C2
+    np.testing.assert_allclose(moved, expected, rtol=1e-6)
+    assert 0.3 < moved[1] / moved[0] < 1.5  # about f * 0.5 deg = 2.6 px at both

@@ -145,11 +145,17 @@ class FixedRegionFilter:
         self._flow_grid: tuple[np.ndarray, np.ndarray] | None = None  # rotation_flow's nodes, raw and undistorted
 
     def scene_motion(self, uv_prev: np.ndarray, R: np.ndarray | None) -> np.ndarray:
-        """How far rotation R moves scene points at undistorted uv_prev (N,2) in the image, processed px."""
+        """How far rotation R moves scene points at undistorted uv_prev (N,2) in the image, processed px.
+        Measured in the image the tracks move in (distorted), as a fixed track's drift is: in undistorted
+        pixels a wide-angle lens's edge moves tan(angle) times more (a fisheye's corner, 70-85 deg off the
+        axis, by 10-100 times), and tracks there, moving a pixel, were taken for fixed ones."""
         if R is None or len(uv_prev) == 0:
             return np.zeros(len(uv_prev))
-        moved = np.linalg.norm(self.camera.rotate_undistorted(uv_prev, R) - uv_prev, axis=1)
-        return np.nan_to_num(moved / self.preprocessor.downscale, nan=0.0)
+        camera = self.camera
+        with np.errstate(invalid="ignore"):  # a point the rotation takes behind the camera: NaN, no motion
+            moved = np.linalg.norm(camera.distort(camera.rotate_undistorted(uv_prev, R)) - camera.distort(uv_prev),
+                                   axis=1)
+        return np.nan_to_num(moved / self.preprocessor.downscale, nan=0.0, posinf=0.0)
 
     def rotation_flow(self, R: np.ndarray | None) -> np.ndarray | None:
         """How far rotation R moves the scene at each node of a coarse grid over the processed image
