@@ -22,7 +22,10 @@ fisheye (equidistant, f = 300 px, no distortion: 72 deg off the axis at the imag
 Renders are cached in benchmarks/renders/ (git-ignored), rebuilt when missing or made with another config.
 
 Each run is `vio run DATASET -o OUT` (configs/pipeline.yaml, as the CLI calls it: run_pipeline) in a fresh
-process, from scratch. Printed per render and run: keyframes per second, the largest keyframe gap and the
+process, from scratch: with the ideal tracks, with the defaults (the back end beside the front end:
+pipeline.stream), and with the defaults but `stream: false` (the stages one after the other: the files must
+be the streamed run's, byte for byte; its front end has the machine to itself, and gives the 10 ms target's
+figure). Printed per render and run: keyframes per second, the largest keyframe gap and the
 largest while the platform moves (ground-truth speed > 5 cm/s or rotation > 0.3 deg over the gap), track
 length in keyframes (median, 90th percentile), the measured length over the simulator's bound (the keyframes
 from a track's first observation until its point leaves the image; the room is convex, so nothing occludes),
@@ -278,6 +281,23 @@ def row(name: str, d: dict, ideal: dict | None) -> str:
             + f"{d['realtime_factor']:.1f}x |")
 
 
+def staged_config(config: Path, folder: Path) -> Path:
+    """A copy of pipeline config `config` with `stream: false` (the stages one after the other), in `folder`."""
+    import yaml
+
+    pipeline = yaml.safe_load(config.read_text())
+    for stage in ("track", "preintegrate", "optimize", "evaluate"):
+        if pipeline.get(stage):
+            pipeline[stage] = str((config.parent / pipeline[stage]).resolve())
+    pipeline["stream"] = False
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "pipeline.yaml").write_text(yaml.safe_dump(pipeline, sort_keys=False))
+    return folder / "pipeline.yaml"
+
+
+SAME_FILES = ("tracks.csv", "preintegrated.npz", "trajectory.tum", "trajectory_newest.tum", "states.csv")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=40.0, help="length of each render (s)")
@@ -311,6 +331,7 @@ def main() -> None:
         root = Path(args.keep) if args.keep else Path(tmp)
         warm = not args.render_only
         config = pipeline_config(Path(tmp) / "configs", args.frontend_sets)
+        staged = staged_config(config, Path(tmp) / "staged")
         for seq in sequences:
             for variant in variants:
                 dataset = cached_render(seq, variant, args.seconds, args.rebuild, args.cache)
@@ -321,11 +342,13 @@ def main() -> None:
                     warm = False
                 sim = load_simulated(dataset)
                 docs = {}
-                for label, use_tracks in (("ideal tracks", True), ("defaults", False)):
+                for label, use_tracks, cfg, tag in (("ideal tracks", True, config, "ideal"),
+                                                    ("defaults", False, config, "defaults"),
+                                                    ("defaults, stages in turn", False, staged, "staged")):
                     runs = []
                     for k in range(args.repeats):
-                        out = root / f"{dataset.name}_{'ideal' if use_tracks else 'defaults'}_{k}"
-                        runs.append(run_once(dataset, out, use_tracks, config))
+                        out = root / f"{dataset.name}_{tag}_{k}"
+                        runs.append(run_once(dataset, out, use_tracks, cfg))
                         if "failed" in runs[-1]:
                             break
                     name = f"{seq} {variant}, {label}"
@@ -337,6 +360,13 @@ def main() -> None:
                     lines.append(row(name, docs[label], docs.get("ideal tracks") if not use_tracks else None))
                     print(lines[-1], flush=True)
                     d = docs[label]
+                    if tag == "staged":  # the streamed run's files are these, byte for byte (pipeline.stream)
+                        streamed = root / f"{dataset.name}_defaults_{len(runs) - 1}"
+                        same = all((out / f).read_bytes() == (streamed / f).read_bytes() for f in SAME_FILES)
+                        notes.append(f"{name}: {', '.join(SAME_FILES)} {'identical' if same else 'DIFFER'} to the "
+                                     f"streamed run's; whole run {d['realtime_factor']:.2f}x here, "
+                                     f"{docs['defaults']['realtime_factor']:.2f}x streamed")
+                        continue
                     notes.append(f"{name}: real-time worst keyframes (t s, m) "
                                  + ", ".join(f"{t:.1f}: {e:.3f}" for t, e in d["realtime_worst"])
                                  + "; its largest jumps "
@@ -349,7 +379,8 @@ def main() -> None:
                                                                                      "keyframe"))
                                     if "frontend" in d else ""))
                 if "defaults" in docs and "ideal tracks" in docs:
-                    checks.append((f"{seq} {variant}", docs["defaults"], docs["ideal tracks"]))
+                    checks.append((f"{seq} {variant}", docs["defaults"], docs["ideal tracks"],
+                                   docs.get("defaults, stages in turn")))
     load = os.getloadavg()
     print(f"\ncommand: {COMMAND} --seconds {args.seconds:g} --sequences {args.sequences} --variants {args.variants} "
           f"--repeats {args.repeats}" + "".join(f" --set {item}" for item in args.frontend_sets))
@@ -359,14 +390,17 @@ def main() -> None:
     print()
     print("\n".join(notes))
     print()
-    for name, d, ideal in checks:
+    for name, d, ideal, alone in checks:
+        # the front end's own cost: its wall time per frame where it has the machine to itself (the stages in
+        # turn); beside the back end it shares the cores
+        frontend_ms = (alone or d)["frontend"]["wall_ms"]
         verdicts = [
             ("final ATE <= 1.5x ideal", d["final"] <= TARGETS["final_ratio"] * ideal["final"]),
             ("final <= 0.5 % of path", d["final_percent"] <= TARGETS["final_percent"]),
             ("real-time <= 1 % of path", d["realtime_percent"] <= TARGETS["realtime_percent"]),
             ("track median >= 5 kf", d["track_median"] >= TARGETS["track_median"]),
             (">= 4x real time", d["realtime_factor"] >= TARGETS["realtime_factor"]),
-            ("front end <= 10 ms/frame", d["frontend"]["wall_ms"] <= TARGETS["frontend_ms"]),
+            ("front end <= 10 ms/frame", frontend_ms <= TARGETS["frontend_ms"]),
         ]
         print(f"targets {name}: " + "; ".join(f"{label} {'met' if ok else 'NOT met'}" for label, ok in verdicts))
 
