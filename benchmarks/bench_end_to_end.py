@@ -37,7 +37,7 @@ stages (the data's duration over their time). Then whether the back end ran besi
 for the back end's diagnosis, the real-time estimate's worst keyframes (t s from the first frame, error m)
 and its largest jumps (the growth of its error from the previous keyframe: where it breaks away, whatever
 the alignment), and the final estimate's worst keyframes.
-Timings are medians over --repeats runs; the machine's load is printed with them.
+Timings are medians over --repeats runs, the three kinds interleaved; the machine's load is printed with them.
 """
 
 from __future__ import annotations
@@ -342,15 +342,17 @@ def main() -> None:
                     warm = False
                 sim = load_simulated(dataset)
                 docs = {}
-                for label, use_tracks, cfg, tag in (("ideal tracks", True, config, "ideal"),
-                                                    ("defaults", False, config, "defaults"),
-                                                    ("defaults, stages in turn", False, staged, "staged")):
-                    runs = []
-                    for k in range(args.repeats):
-                        out = root / f"{dataset.name}_{tag}_{k}"
-                        runs.append(run_once(dataset, out, use_tracks, cfg))
-                        if "failed" in runs[-1]:
-                            break
+                kinds = (("ideal tracks", True, config, "ideal"), ("defaults", False, config, "defaults"),
+                         ("defaults, stages in turn", False, staged, "staged"))
+                every = {label: [] for label, *_ in kinds}
+                for k in range(args.repeats):  # interleaved: the machine's drift hits every kind of run alike
+                    for label, use_tracks, cfg, tag in kinds:
+                        if not every[label] or "failed" not in every[label][-1]:
+                            out = root / f"{dataset.name}_{tag}_{k}"
+                            every[label].append(run_once(dataset, out, use_tracks, cfg))
+                for label, use_tracks, _, tag in kinds:
+                    runs = every[label]
+                    out = root / f"{dataset.name}_{tag}_{len(runs) - 1}"
                     name = f"{seq} {variant}, {label}"
                     if "failed" in runs[-1]:
                         lines.append(f"| {name} | failed (exit {runs[-1]['exit']}): {runs[-1]['failed']} |")
@@ -360,12 +362,13 @@ def main() -> None:
                     lines.append(row(name, docs[label], docs.get("ideal tracks") if not use_tracks else None))
                     print(lines[-1], flush=True)
                     d = docs[label]
-                    if tag == "staged":  # the streamed run's files are these, byte for byte (pipeline.stream)
+                    if tag == "staged" and "defaults" in docs:  # the streamed run's files, byte for byte
                         streamed = root / f"{dataset.name}_defaults_{len(runs) - 1}"
                         same = all((out / f).read_bytes() == (streamed / f).read_bytes() for f in SAME_FILES)
                         notes.append(f"{name}: {', '.join(SAME_FILES)} {'identical' if same else 'DIFFER'} to the "
                                      f"streamed run's; whole run {d['realtime_factor']:.2f}x here, "
                                      f"{docs['defaults']['realtime_factor']:.2f}x streamed")
+                    if tag == "staged":
                         continue
                     notes.append(f"{name}: real-time worst keyframes (t s, m) "
                                  + ", ".join(f"{t:.1f}: {e:.3f}" for t, e in d["realtime_worst"])
