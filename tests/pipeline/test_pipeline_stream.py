@@ -79,3 +79,10 @@ def test_the_back_end_process_error_is_raised_as_it_was_raised_there(tmp_path):
     assert str(tmp_path / "nowhere") in str(raised.value) and raised.value.exit_code == 2
     assert backend.process.returncode == 0  # it ended by itself
     assert not (tmp_path / "out").exists()
+
+
+def test_a_back_end_process_that_dies_leaves_the_work_to_the_caller(tmp_path):
+    backend = StreamedBackend(StreamJob(str(SAMPLE), str(tmp_path / "out"), ImuConfig(), OptimizeConfig()))
+    backend.process.kill()
+    backend.process.wait()
+    assert backend.finish(tmp_path / "preintegrated.npz", tmp_path / "tracks.csv") is None

@@ -208,9 +208,8 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
     def optimize(hooks):
         from vio_cli.pipeline.optimize import run_optimize
         backend = streaming.pop("backend", None)
-        if backend is not None:
-            return backend.finish(pre, tracks, hooks)
-        return run_optimize(source, pre, tracks, out_dir, opt_cfg, hooks=hooks)
+        run = None if backend is None else backend.finish(pre, tracks, hooks)
+        return run if run is not None else run_optimize(source, pre, tracks, out_dir, opt_cfg, hooks=hooks)
 
     plan(OPTIMIZE, path, {"preintegrated": str(pre), "tracks": str(tracks), "init": init}, optimize, tracks,
          init=opt_cfg.init, imu_factor=opt_cfg.imu_factor)

@@ -19,6 +19,7 @@ import gc
 import os
 import subprocess
 import sys
+import warnings
 from dataclasses import dataclass, fields, replace
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -76,16 +77,16 @@ class StreamedBackend:
 
     def finish(self, preintegrated: Path, tracks: Path, hooks: Hooks = SILENT):
         """The back end's run (pipeline.optimize.OptimizeRun) once the stages before it wrote these files;
-        its warnings through `hooks`, its error raised here as it was raised there."""
+        its warnings through `hooks`, its error raised here as it was raised there. None where the process
+        died without a word (killed, out of memory): the caller runs `vio optimize`'s library call itself."""
         try:
             self.send.send(("end", str(preintegrated), str(tracks)))
-            kind, payload, warnings = self.receive.recv()
+            kind, payload, said = self.receive.recv()
         except (EOFError, OSError):
-            raise RuntimeError(f"vio run's back-end process ended without a result (exit code "
-                               f"{self.process.poll()})") from None
+            return None
         finally:
             self.close()
-        for message in warnings:
+        for message in said:
             hooks.warn(message)
         if kind == "error":
             raise payload
@@ -111,7 +112,9 @@ class StreamedEstimate:
 
         self.job = job
         self.dataset = open_dataset(job.dataset)
-        self.imu = self.dataset.imu()
+        with warnings.catch_warnings():  # what the IMU file warns about is said by the stages that read it
+            warnings.simplefilter("ignore")
+            self.imu = self.dataset.imu()
         self.noise = job.imu_cfg.resolve(self.dataset.imu_sensor())
         self.gravity = gravity_vector(job.imu_cfg.gravity)
         self.keyframes: list[tuple[int, np.ndarray, np.ndarray]] = []
@@ -168,6 +171,7 @@ class StreamedEstimate:
     def result_for(self, problem):
         """The estimate of `problem` (read from the files) where it is what was streamed, else None."""
         if self.estimator is None:
+            self.given_up = self.given_up or "fewer than two keyframes were streamed"
             return None
         differs = [what for what, same in (
             ("tracks.csv", _same_arrays(problem.tracks, _rows(self.keyframes))),
@@ -221,7 +225,7 @@ def serve(receive: Connection, send: Connection) -> None:
     """The back-end process: the job, keyframes in, and at the end (the files written) `vio optimize`'s run
     out."""
     gc.disable()  # as backend.optimize pauses it: the graph's callbacks make full collections slow
-    warnings: list[str] = []
+    said: list[str] = []  # the back end's warning lines, for the parent to say
     try:
         job = receive.recv()
         stream = StreamedEstimate(job)
@@ -237,14 +241,14 @@ def serve(receive: Connection, send: Connection) -> None:
 
             _, preintegrated, tracks = message
             run = run_optimize(job.dataset, preintegrated, tracks, job.out_dir, job.opt_cfg,
-                               hooks=Hooks(warn=warnings.append), streamed=stream)
-            send.send(("run", run, warnings))
+                               hooks=Hooks(warn=said.append), streamed=stream)
+            send.send(("run", run, said))
             return
     except BaseException as exc:  # noqa: BLE001 (handed to the parent, raised there)
         try:
-            send.send(("error", exc, warnings))
+            send.send(("error", exc, said))
         except Exception:  # an exception that does not pickle: its message
-            send.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}"), warnings))
+            send.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}"), said))
 
 
 if __name__ == "__main__":
