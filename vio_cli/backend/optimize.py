@@ -82,10 +82,11 @@ def _test_update(cfg: OptimizeConfig, graph: GraphBuilder, solver, update: Keyfr
                         values)
 
 
-def _repair(graph: GraphBuilder, solver, i: int, whole: bool, window_s: float = REPAIR_WINDOW_S) -> list[str]:
+def _repair(graph: GraphBuilder, solver, i: int, whole: bool, window_s: float = REPAIR_WINDOW_S,
+            start: gtsam.Values | None = None) -> list[str]:
     """Drop the no-motion factors of the last `window_s` that the estimate contradicts, then have
-    the solver improve the estimate (Solver.repair; `whole`: re-solve the whole graph); what was done,
-    one line each."""
+    the solver improve the estimate (Solver.repair; `whole`: re-solve the whole graph, from `start` where
+    given); what was done, one line each."""
     kf_t = graph.keyframe_times
     actions, remove = [], []
     for k in sorted(graph.no_motion):
@@ -96,7 +97,7 @@ def _repair(graph: GraphBuilder, solver, i: int, whole: bool, window_s: float = 
         if worst > MAX_NO_MOTION_CHI2:
             remove += graph.drop_no_motion(k)
             actions.append(f"dropped the no-motion factors of keyframe {k} (chi2 {worst:.3g})")
-    mapping = solver.repair(remove, whole)
+    mapping = solver.repair(remove, whole, start)
     if mapping is not None:
         graph.remap_slots(mapping)
     actions.append("re-solved the whole graph" if whole else "relinearised what moved")
@@ -130,7 +131,10 @@ def _final_test(graph: GraphBuilder, solver, final, imu_factors: list, kf_t: np.
         raise BackendError(f"the final estimate is inconsistent: {why}{history}")
     t0 = time.perf_counter()
     try:
-        actions = _repair(graph, solver, solver.newest, whole=True, window_s=np.inf)
+        # from the final estimate (the final pass's Gauss-Newton step), not the incremental one: on the MH_03
+        # render of bench_end_to_end.py its error is 4x lower, and Levenberg-Marquardt's 3 iterations from it
+        # were two thirds of the repair's time
+        actions = _repair(graph, solver, solver.newest, whole=True, window_s=np.inf, start=before)
         final = solver.finish()
     except GTSAM_ERRORS as exc:
         raise BackendError(f"the final estimate is inconsistent: {why}{history}; its repair failed: "

@@ -88,11 +88,13 @@ class Solver(ABC):
     # keyframe's last one in its window): the final health check tests the IMU factors on it
     final_is_joint = True
 
-    def repair(self, remove_slots: Sequence[int], whole: bool) -> dict[int, int] | None:
+    def repair(self, remove_slots: Sequence[int], whole: bool, start: gtsam.Values | None = None
+               ) -> dict[int, int] | None:
         """The health check's repair (backend.health): remove the factors at `remove_slots`, then
-        improve the estimate: with `whole`, solve the whole graph again from the current estimate with
-        every factor relinearised; else a few steps that relinearise only what moved (cheap). Returns
-        the new slot of every remaining factor (old -> new) when the solver renumbered them, else None."""
+        improve the estimate: with `whole`, solve the whole graph again from the current estimate (or from
+        `start`: the final estimate, nearer the optimum than the incremental one) with every factor
+        relinearised; else a few steps that relinearise only what moved (cheap). Returns the new slot of
+        every remaining factor (old -> new) when the solver renumbered them, else None."""
         raise NotImplementedError(f"{type(self).__name__} has no repair")
 
 

@@ -52,7 +52,7 @@ class BatchSolver(Solver):
 
     repairs = True
 
-    def repair(self, remove_slots, whole: bool) -> None:
+    def repair(self, remove_slots, whole: bool, start=None) -> None:  # (its estimate is the batch optimum)
         for slot in remove_slots:
             self.factors.remove(slot)  # its slot stays, empty: the others keep theirs
         self.values = self._levenberg_marquardt()

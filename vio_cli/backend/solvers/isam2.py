@@ -177,7 +177,7 @@ class Isam2Solver(Solver):
     def pose(self, i: int) -> gtsam.Pose3:
         return self._latest.pose if i == self.newest else self.isam.calculateEstimatePose3(X(i))
 
-    def repair(self, remove_slots, whole: bool) -> dict[int, int] | None:
+    def repair(self, remove_slots, whole: bool, start: gtsam.Values | None = None) -> dict[int, int] | None:
         """Not `whole`: remove the factors and take REPAIR_STEPS updates that check the variables of the
         relinearisation window for relinearisation, i.e. Gauss-Newton steps relinearising what moved
         beyond the thresholds, at about the cost of as many updates. `whole`: Levenberg-Marquardt
@@ -202,7 +202,8 @@ class Isam2Solver(Solver):
         graph, mapping = self._graph(frozenset(remove_slots))
         self.by_slot = {mapping[s]: f for s, f in self.by_slot.items() if s in mapping}
         self.num_factors = graph.size()
-        values = levenberg_marquardt(graph, self.isam.calculateEstimate(), REPAIR_ITERATIONS)
+        values = levenberg_marquardt(graph, self.isam.calculateEstimate() if start is None else start,
+                                     REPAIR_ITERATIONS)
         self.isam = gtsam.ISAM2(isam2_params(self.cfg))
         self.isam.update(graph, values)
         self._latest = self._estimate(self.newest)
