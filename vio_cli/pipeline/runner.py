@@ -140,7 +140,7 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         stages.append(PlannedStage(spec, inputs, tuple(out_dir / name for name in spec.writes), params, run))
 
     # the back end beside the front end (pipeline.stream), when both run: started by the track stage, its
-    # run collected by the optimize stage; a stage between them that fails stops it (run_pipeline)
+    # run collected by the optimize stage; the preintegrate stage, failing in between, stops it
     streaming: dict = {}
 
     def streamed_backend():
