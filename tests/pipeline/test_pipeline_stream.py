@@ -86,3 +86,29 @@ def test_a_back_end_process_that_dies_leaves_the_work_to_the_caller(tmp_path):
     backend.process.kill()
     backend.process.wait()
     assert backend.finish(tmp_path / "preintegrated.npz", tmp_path / "tracks.csv") is None
+
+
+def test_a_stage_failing_between_the_front_end_and_the_back_end_stops_the_back_end(tmp_path, monkeypatch):
+    from vio_cli.config import load_config
+    from vio_cli.pipeline import preintegrate, stream
+    from vio_cli.pipeline.config import PipelineConfig
+    from vio_cli.pipeline.runner import run_pipeline
+
+    started = []
+
+    class Recorded(stream.StreamedBackend):
+        def __init__(self, job):
+            super().__init__(job)
+            started.append(self)
+
+    def refuse(*args, **kwargs):
+        raise InputError("imu0/data.csv", "refused for the test")
+
+    monkeypatch.setattr(stream, "STREAM_MIN_FRAMES", 0)
+    monkeypatch.setattr(stream, "StreamedBackend", Recorded)
+    monkeypatch.setattr(preintegrate, "run_preintegrate", refuse)
+    config = REPO / "configs" / "pipeline.yaml"
+    with pytest.raises(InputError, match="refused for the test"):
+        run_pipeline(SAMPLE, tmp_path / "out", load_config(PipelineConfig, config, []), config.parent)
+    assert len(started) == 1 and started[0].process.returncode == 0  # it ended at the end of its input
+    assert not (tmp_path / "out" / "trajectory.tum").exists()

@@ -173,7 +173,8 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
                 if backend is not None:
                     backend.close()
                 raise
-            streaming["backend"] = backend
+            if backend is not None:
+                streaming["backend"] = backend
             return run
 
         plan(TRACK, path, {}, track, tracks)
@@ -192,8 +193,9 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
             return run_preintegrate(source, pre, imu_cfg, KeyframeSchedule(file=tracks),
                                     bias_from_groundtruth=bias_from_gt, hooks=hooks)
         except BaseException:
-            if "backend" in streaming:  # the back end waits for these files: stop it
-                streaming.pop("backend").close()
+            backend = streaming.pop("backend", None)
+            if backend is not None:  # it waits for these files: stop it
+                backend.close()
             raise
 
     plan(PREINTEGRATE, path, {"keyframes": str(tracks), "bias": cfg.preintegration_bias}, preintegrate, tracks,
