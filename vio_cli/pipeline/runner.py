@@ -144,10 +144,11 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
     streaming: dict = {}
 
     def streamed_backend():
+        from vio_cli.io.bag import is_bag
         from vio_cli.pipeline.stream import StreamedBackend, StreamJob, streams
 
         frames = len(ds.camera_frames().t_ns) // frontend_cfg.image.stride
-        if not (cfg.stream and streams(opt_cfg, frames, bias_from_gt, not source_options)):
+        if not (cfg.stream and streams(opt_cfg, frames, bias_from_gt, not is_bag(dataset))):
             return None
         return StreamedBackend(StreamJob(str(dataset), str(out_dir), imu_cfg, opt_cfg))
 
