@@ -112,3 +112,17 @@ def test_a_stage_failing_between_the_front_end_and_the_back_end_stops_the_back_e
         run_pipeline(SAMPLE, tmp_path / "out", load_config(PipelineConfig, config, []), config.parent)
     assert len(started) == 1 and started[0].process.returncode == 0  # it ended at the end of its input
     assert not (tmp_path / "out" / "trajectory.tum").exists()
+
+
+def test_rows_as_written_are_the_rows_read_back_from_the_file(tmp_path):
+    from vio_cli.data import Tracks
+    from vio_cli.io.tracks import as_written, write_tracks
+
+    rng = np.random.default_rng(5)
+    t = np.repeat(np.array([10, 20, 30], np.int64), 40)
+    ids = np.concatenate([rng.permutation(40) for _ in range(3)]).astype(np.int64)  # the front end's order
+    tracks = Tracks(t, ids, rng.uniform(-50, 800, (len(t), 2)))
+    write_tracks(tmp_path / "tracks.csv", tracks)
+    back, written = read_tracks(tmp_path / "tracks.csv"), as_written(tracks)
+    for name in ("t_ns", "feature_id", "uv", "camera_id"):
+        np.testing.assert_array_equal(getattr(written, name), getattr(back, name), err_msg=name)

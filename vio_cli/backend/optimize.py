@@ -251,7 +251,6 @@ class Estimator:
         if cfg.health.enabled and solver.final_is_joint:
             final = _final_test(graph, solver, final, self.imu_factors, kf_t, events, health)
         biases = [bias_vectors(s.bias) for s in final.states]
-        newest_pose = self.newest_pose
         return OptimizeResult(
             t_ns=np.asarray(kf_t[:n], np.int64), R=np.array([s.pose.rotation().matrix() for s in final.states]),
             p=np.array([s.pose.translation() for s in final.states]), v=np.array([s.velocity for s in final.states]),
@@ -259,8 +258,8 @@ class Estimator:
             pose_cov=final.pose_cov, timing_keyframe=np.array(self.steps_kf),
             timing_num_factors=np.array(self.steps_factors), timing_update_ms=np.array(self.steps_ms),
             pose_cov_newest=np.array(self.newest_cov),
-            R_newest=np.array([q.rotation().matrix() for q in newest_pose]),
-            p_newest=np.array([q.translation() for q in newest_pose]),
+            R_newest=np.array([q.rotation().matrix() for q in self.newest_pose]),
+            p_newest=np.array([q.translation() for q in self.newest_pose]),
             stats=dict(smart_factors=graph.num_vision_factors, keyframes=n, still_keyframes=graph.num_still_keyframes,
                        **graph.vision_summary(final.values),
                        covariance_ms=np.array(self.realtime_ms), **final.stats),

@@ -4,7 +4,7 @@ OpenCV (libpng) decodes a 752x480 EuRoC frame in 4.6-6 ms, most of it zlib's inf
 libpng's undoing of the row filters (the Paeth filter, on most rows of such images, byte by byte). Here
 libdeflate (the `deflate` package) inflates (1.4 ms) and a compiled loop undoes the filters (PNG
 specification, 2nd ed., sec. 9.2-9.4: None, Sub, Up, Average, Paeth), 2.4 ms in all: the front end's
-reader thread keeps half a core free for tracking and the back end (benchmarks/bench_frontend.py). The
+reader thread leaves more of a core to tracking and the back end (benchmarks/bench_end_to_end.py). The
 pixels are OpenCV's, bit for bit (tests/io/test_png.py).
 
 Anything else returns None and is OpenCV's to decode, and to report if it is broken: another colour
@@ -20,6 +20,11 @@ import struct
 import numba
 import numpy as np
 
+try:
+    import deflate
+except ImportError:  # (a declared dependency; without it, OpenCV decodes every image)
+    deflate = None
+
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # ancillary chunks that leave a grayscale image's pixel values as they are (metadata); any other chunk
 # (gAMA, sBIT, tRNS, iCCP, ...) leaves the image to OpenCV
@@ -28,9 +33,7 @@ METADATA_CHUNKS = frozenset((b"tEXt", b"zTXt", b"iTXt", b"tIME", b"pHYs"))
 
 def decode_gray8_png(data: bytes | memoryview) -> np.ndarray | None:
     """An 8-bit grayscale non-interlaced PNG's pixels (H, W) uint8; None for any other file."""
-    try:
-        import deflate
-    except ImportError:  # (a declared dependency; without it, OpenCV decodes)
+    if deflate is None:
         return None
     data = memoryview(data)
     if bytes(data[:8]) != SIGNATURE:

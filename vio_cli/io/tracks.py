@@ -23,6 +23,7 @@ from vio_cli.io.csvtable import Bound, Column, CsvSchema, first_line, read_csv
 from vio_cli.io.errors import InputError
 
 TRACKS_HEADER = "timestamp_ns,feature_id,u,v"
+UV_FORMAT = ".6f"  # u and v in the file: 1e-6 px
 TRACKS_HEADER_CAMERAS = "timestamp_ns,camera_id,feature_id,u,v"
 
 _UV = Bound(("u", "v"), PIXELS, "{column_name} = {value:g} is beyond {range} (undistorted pixels of a real camera)")
@@ -57,19 +58,19 @@ def format_tracks(tracks: Tracks) -> str:
         lines = [TRACKS_HEADER_CAMERAS]
         for t, c, f, (u, v) in zip(tracks.t_ns[order], tracks.camera_id[order], tracks.feature_id[order],
                                    tracks.uv[order]):
-            lines.append(f"{int(t)},{int(c)},{int(f)},{u:.6f},{v:.6f}")
+            lines.append(f"{int(t)},{int(c)},{int(f)},{u:{UV_FORMAT}},{v:{UV_FORMAT}}")
     else:
         lines = [TRACKS_HEADER]
         for t, f, (u, v) in zip(tracks.t_ns[order], tracks.feature_id[order], tracks.uv[order]):
-            lines.append(f"{int(t)},{int(f)},{u:.6f},{v:.6f}")
+            lines.append(f"{int(t)},{int(f)},{u:{UV_FORMAT}},{v:{UV_FORMAT}}")
     return "\n".join(lines) + "\n"
 
 
 def as_written(tracks: Tracks) -> Tracks:
     """The rows as read_tracks reads them back from format_tracks' text: in the file's order, u and v to
-    its 6 decimals (for a consumer of the rows that must see what a reader of the file sees)."""
+    its UV_FORMAT (for a consumer of the rows that must see what a reader of the file sees)."""
     order = _row_order(tracks)
-    uv = np.array([float(f"{x:.6f}") for x in tracks.uv[order].ravel().tolist()]).reshape(-1, 2)
+    uv = np.array([float(f"{x:{UV_FORMAT}}") for x in tracks.uv[order].ravel().tolist()]).reshape(-1, 2)
     return Tracks(t_ns=tracks.t_ns[order], feature_id=tracks.feature_id[order], uv=uv,
                   camera_id=tracks.camera_id[order])
 

@@ -115,6 +115,7 @@ class StreamedEstimate:
         with warnings.catch_warnings():  # what the IMU file warns about is said by the stages that read it
             warnings.simplefilter("ignore")
             self.imu = self.dataset.imu()
+        self.camera = self.dataset.camera_sensor()
         self.noise = job.imu_cfg.resolve(self.dataset.imu_sensor())
         self.gravity = gravity_vector(job.imu_cfg.gravity)
         self.keyframes: list[tuple[int, np.ndarray, np.ndarray]] = []
@@ -151,16 +152,15 @@ class StreamedEstimate:
             if method not in STREAMED_INITS:
                 self.given_up = f"the start ({method}) needs the tracks"
                 return
-            camera = self.dataset.camera_sensor()
             self.initial = initial_state(InitContext(dataset=self.dataset, t_ns=t_ns, pre=None, tracks=None,
-                                                     camera=camera, cfg=cfg, imu=self.imu))
+                                                     camera=self.camera, cfg=cfg, imu=self.imu))
             return
         t_prev = self.keyframes[-2][0]
         interval = preintegrate_intervals(self.imu, [t_prev], [t_ns], np.zeros(3), np.zeros(3), self.noise,
                                           self.gravity)
         self.pre = interval if self.pre is None else concatenate_intervals(self.pre, interval)
         if n == 2:
-            problem = BackendProblem(pre=self.pre, tracks=_rows(self.keyframes), camera=self.dataset.camera_sensor(),
+            problem = BackendProblem(pre=self.pre, tracks=_rows(self.keyframes), camera=self.camera,
                                      noise=self.noise, initial=self.initial, imu=self.imu)
             self.estimator = Estimator(problem, cfg)
             self.estimator.add_keyframe(0)
