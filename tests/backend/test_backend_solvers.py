@@ -71,8 +71,8 @@ class LevenbergMarquardtEveryKeyframe(Solver):
     def finish(self):
         marginals = gtsam.Marginals(self.factors, self.values)
         n = self.newest + 1
-        return FinalEstimate([self.estimate(i) for i in range(n)],
-                             np.array([marginals.marginalCovariance(X(i)) for i in range(n)]), self.values)
+        cov = np.array([marginals.marginalCovariance(X(i)) for i in range(n)])
+        return FinalEstimate([self.estimate(i) for i in range(n)], lambda: cov, self.values)
 
 
 def test_a_solver_written_against_the_interface_runs_through_the_driver(monkeypatch):

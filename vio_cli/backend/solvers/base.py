@@ -9,9 +9,10 @@ final estimate of every keyframe.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import gtsam
 import numpy as np
@@ -42,12 +43,18 @@ class KeyframeAdded:
 @dataclass(frozen=True)
 class FinalEstimate:
     """Every keyframe's final state and pose marginal; `values` holds the final values of the variables
-    still in the solver (for the vision-factor summary); `stats`: solver diagnostics."""
+    still in the solver (for the vision-factor summary); `stats`: solver diagnostics. The marginals are
+    computed when first read (`pose_marginals`, once): an estimate the final health check replaces by its
+    repair's is never written, and its marginals cost a walk of the Bayes tree per keyframe."""
 
     states: list  # KeyframeState per keyframe
-    pose_cov: np.ndarray  # (N,6,6)
+    pose_marginals: Callable[[], np.ndarray]  # -> (N,6,6)
     values: gtsam.Values
     stats: dict = field(default_factory=dict)
+
+    @functools.cached_property
+    def pose_cov(self) -> np.ndarray:  # (N,6,6)
+        return self.pose_marginals()
 
 
 class Solver(ABC):
@@ -92,9 +99,10 @@ class Solver(ABC):
                ) -> dict[int, int] | None:
         """The health check's repair (backend.health): remove the factors at `remove_slots`, then
         improve the estimate: with `whole`, solve the whole graph again from the current estimate (or from
-        `start`: the final estimate, nearer the optimum than the incremental one) with every factor
-        relinearised; else a few steps that relinearise only what moved (cheap). Returns the new slot of
-        every remaining factor (old -> new) when the solver renumbered them, else None."""
+        `start`: the final repair's, from the final estimate, nearer the optimum than the incremental one;
+        only finish() follows it) with every factor relinearised; else a few steps that relinearise only
+        what moved (cheap). Returns the new slot of every remaining factor (old -> new) when the solver
+        renumbered them, else None."""
         raise NotImplementedError(f"{type(self).__name__} has no repair")
 
 

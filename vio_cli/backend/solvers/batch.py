@@ -70,9 +70,13 @@ class BatchSolver(Solver):
 
     def finish(self) -> FinalEstimate:
         n = self.newest + 1
-        marginals = gtsam.Marginals(self.factors, self.values)
-        cov = np.array([marginals.marginalCovariance(X(i)) for i in range(n)])
-        return FinalEstimate([self.estimate(i) for i in range(n)], cov, self.values)
+        factors, values = self.factors, self.values
+
+        def pose_marginals() -> np.ndarray:
+            marginals = gtsam.Marginals(factors, values)
+            return np.array([marginals.marginalCovariance(X(i)) for i in range(n)])
+
+        return FinalEstimate([self.estimate(i) for i in range(n)], pose_marginals, values)
 
 
 SOLVER = BatchSolver

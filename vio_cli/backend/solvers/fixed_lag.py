@@ -122,7 +122,7 @@ class FixedLagSolver(Solver):
         for k in range(self.first_in_window, n):
             states[k] = KeyframeState(est.atPose3(X(k)), np.asarray(est.atVector(V(k))), est.atConstantBias(B(k)))
             cov[k] = self.smoother.marginalCovariance(X(k))
-        return FinalEstimate(states, cov, est, stats=dict(
+        return FinalEstimate(states, lambda: cov, est, stats=dict(
             window_keyframes_final=n - self.first_in_window, window_variables=np.array(self.window_variables),
             factors_removed=np.array(self.factors_removed), variables_reeliminated=np.array(self.reeliminated),
             leaving_readout_ms=np.array(self.readout_ms), prune_ms=np.array(self.prune_ms)))

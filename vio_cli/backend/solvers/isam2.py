@@ -35,6 +35,12 @@ SETTLING_S = 3.0
 # Levenberg-Marquardt iterations of a whole repair (the graph re-solved from the current estimate): it
 # starts near the solution, so a few steps suffice and a repair stays cheap
 REPAIR_ITERATIONS = 10
+# ... and its stop: the smart factors re-triangulate their landmarks at each evaluation of the error, which
+# makes the cost noisy at about 1e-5 of itself near the optimum. Below that, every further step is refused
+# until lambda reaches its upper bound: on the MH_03 fisheye render of bench_end_to_end.py, 14 of the final
+# repair's 16 trials (each a linearisation and elimination of the whole graph; 1.5 of its 1.8 s), to move
+# the estimate by 1 micrometre
+REPAIR_RELATIVE_ERROR_TOL = 1e-4
 
 
 def local_map_ordering(i: int, span: int) -> gtsam.KeyGroupMap:
@@ -58,6 +64,7 @@ class Isam2Solver(Solver):
     def __init__(self, cfg, graph):
         super().__init__(cfg, graph)
         self.isam = gtsam.ISAM2(isam2_params(cfg))
+        self.final_start: gtsam.Values | None = None  # the final repair's result, where the final pass starts
         self.num_factors = 0
         self._latest: KeyframeState | None = None
         # variables re-eliminated / relinearised per update (the cost drivers), time to read the newest
@@ -184,7 +191,8 @@ class Isam2Solver(Solver):
         over the whole graph from iSAM2's estimate (a Gauss-Newton step from a run-away estimate can
         overshoot; LM's damping does not), then a fresh iSAM2 given the graph at LM's result: one batch
         elimination, every factor linearised there. The new iSAM2 numbers the factors in order, so old
-        slot -> new is the position in the rebuilt graph."""
+        slot -> new is the position in the rebuilt graph. With `start` (the final repair) the final pass
+        of finish() is that fresh iSAM2."""
         if not whole:
             for step in range(REPAIR_STEPS):
                 params = gtsam.ISAM2UpdateParams()
@@ -203,7 +211,14 @@ class Isam2Solver(Solver):
         self.by_slot = {mapping[s]: f for s, f in self.by_slot.items() if s in mapping}
         self.num_factors = graph.size()
         values = levenberg_marquardt(graph, self.isam.calculateEstimate() if start is None else start,
-                                     REPAIR_ITERATIONS)
+                                     REPAIR_ITERATIONS, REPAIR_RELATIVE_ERROR_TOL)
+        if start is not None and self.cfg.isam2.final_relinearizations > 0:
+            # the final repair: finish() follows, and its final pass linearises the whole graph at LM's result
+            # (a fresh iSAM2 here would be one batch elimination more: 0.13 s on the MH_03 fisheye render)
+            self.isam, self.final_start = None, values
+            self._latest = KeyframeState(values.atPose3(X(self.newest)), np.asarray(values.atVector(V(self.newest))),
+                                         values.atConstantBias(B(self.newest)))
+            return mapping
         self.isam = gtsam.ISAM2(isam2_params(self.cfg))
         self.isam.update(graph, values)
         self._latest = self._estimate(self.newest)
@@ -224,14 +239,18 @@ class Isam2Solver(Solver):
         t0 = time.perf_counter()
         isam = self._relinearized() if self.cfg.isam2.final_relinearizations > 0 else self.isam
         est = isam.calculateEstimate()
-        # the final marginals are for covariance_smoothed.csv alone, and each costs a walk of the Bayes tree
-        # (a sixth of the whole optimize on 40 s of 5 Hz keyframes): only when it is written
-        cov = (np.array([isam.marginalCovariance(X(i)) for i in range(n)]) if self.cfg.output.smoothed_covariance
-               else np.full((n, 6, 6), np.nan))
         final_ms = (time.perf_counter() - t0) * 1e3
+        written = self.cfg.output.smoothed_covariance
+
+        def pose_marginals() -> np.ndarray:
+            # the final marginals are for covariance_smoothed.csv alone, and each costs a walk of the Bayes tree
+            # (a sixth of the whole optimize on 40 s of 5 Hz keyframes): only when it is written
+            return (np.array([isam.marginalCovariance(X(i)) for i in range(n)]) if written
+                    else np.full((n, 6, 6), np.nan))
+
         states = [KeyframeState(est.atPose3(X(i)), np.asarray(est.atVector(V(i))), est.atConstantBias(B(i)))
                   for i in range(n)]
-        return FinalEstimate(states, cov, est, stats=dict(variables_reeliminated=np.array(self.reeliminated),
+        return FinalEstimate(states, pose_marginals, est, stats=dict(variables_reeliminated=np.array(self.reeliminated),
                                                           variables_relinearized=np.array(self.relinearized),
                                                           estimate_ms=np.array(self.estimate_ms),
                                                           relinearized_when_moved=self.relinearized_when_moved,
@@ -239,16 +258,16 @@ class Isam2Solver(Solver):
                                                           final_estimate_ms=final_ms))
 
     def _relinearized(self) -> gtsam.ISAM2:
-        """isam2.final_relinearizations Gauss-Newton steps over iSAM2's whole graph from its estimate,
-        every factor relinearised: a fresh iSAM2 (the configured factorization, threshold 0) given the
-        whole graph at once is one batch elimination. Its marginals are those of the last step's
-        linearisation point."""
+        """isam2.final_relinearizations Gauss-Newton steps over iSAM2's whole graph from its estimate (or
+        the final repair's), every factor relinearised: a fresh iSAM2 (the configured factorization,
+        threshold 0) given the whole graph at once is one batch elimination. Its marginals are those of
+        the last step's linearisation point."""
         graph, _ = self._graph()
         params = isam2_params(self.cfg, RelinearizeThresholds(0.0, 0.0, 0.0, 0.0, 0.0))
         params.relinearizeSkip = 1
         params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))  # back-substitute everything
         batch = gtsam.ISAM2(params)
-        batch.update(graph, self.isam.calculateEstimate())
+        batch.update(graph, self.isam.calculateEstimate() if self.final_start is None else self.final_start)
         for _ in range(self.cfg.isam2.final_relinearizations - 1):
             batch.update()
         return batch
