@@ -39,8 +39,8 @@ COMMAND = "python benchmarks/bench_online.py"
 CACHE = Path(__file__).resolve().parent / ".cache" / "online"
 VARIANTS = {
     "defaults": (),
-    "before": ("isam2.factorization=QR", "health.enabled=false", "isam2.relinearize_when_moved=false",
-               "no_motion.max_speed=100"),
+    "before": ("isam2.factorization=QR", "vision.linearization_mode=JACOBIAN_SVD", "health.enabled=false",
+               "isam2.relinearize_when_moved=false", "no_motion.max_speed=100"),
 }
 TARGETS = dict(final=0.3, realtime=0.5, realtime_max=1.0, median_ms=10.0, p95_ms=50.0, realtime_factor=10.0)
 

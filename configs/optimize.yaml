@@ -12,7 +12,7 @@ prior:                                  # The prior on the first state (eq. 25) 
 
 vision:                                 # Structureless vision factors (Sec. VII, App. D): GTSAM SmartProjectionPoseFactorCal3_S2.
   sigma_px: 1.0                         # px; pixel noise of the observations
-  linearization_mode: JACOBIAN_SVD      # HESSIAN: Schur complement on the point; JACOBIAN_SVD: null-space projection (eq. 99)
+  linearization_mode: HESSIAN           # HESSIAN: Schur complement on the point (eq. 55); JACOBIAN_SVD: null-space projection (eq. 83)
   max_track_gap: 5                      # keyframes; an observation this long after its track's last starts a new factor (a re-detection); 0: never split
   max_track_span: 25                    # keyframes; a factor keeps the observations of the last this many only; 0: all
   min_parallax_px: 5.0                  # px; a track adds its factor once an observation is this far from its first; 0: no gate
@@ -34,7 +34,7 @@ isam2:                                  # iSAM2, one update per keyframe (solver
   relinearize_skip: 10                  # check for relinearisation every this many updates
   relinearize_when_moved: true          # ... and after an update that moved the new keyframe beyond a threshold, or of the first 3 s (the initial state settling)
   relinearize_window_s: 5.0             # s; relinearise the keyframes of the last this many seconds only; 0: all
-  factorization: CHOLESKY               # CHOLESKY (2-2.5x faster) or QR (robust)
+  factorization: CHOLESKY               # CHOLESKY (2-2.5x faster) or QR (robust; needs vision.linearization_mode JACOBIAN_SVD)
   partial_relinearization_check: false  # check only the top of the Bayes tree for variables to relinearise
   final_relinearizations: 1             # Gauss-Newton steps over the whole graph, all relinearised, before the final estimate
 

@@ -202,7 +202,8 @@ class _IndeterminateOnce:
 
 def test_cholesky_falls_back_to_qr_on_an_indeterminate_system(circle, monkeypatch):
     ds, problem = circle
-    qr = optimize(problem, load_config(OptimizeConfig, None, ["isam2.factorization=QR"]))
+    qr = optimize(problem, load_config(OptimizeConfig, None, ["isam2.factorization=QR",
+                                                              "vision.linearization_mode=JACOBIAN_SVD"]))
     real_init = Isam2Solver.__init__
 
     def init(self, cfg, graph):

@@ -236,7 +236,9 @@ def test_growing_factors_in_place_equals_replacing_them(run30):
     grown = optimize(problem, load_config(OptimizeConfig, None, ["vision.growth=affected-keys"]))
     assert grown.stats["smart_factors"] == res.stats["smart_factors"]
     assert np.abs(grown.p - res.p).max() < 1e-3
-    # and the HESSIAN (Schur complement) form with Cholesky matches the null-space (App. D) form with QR
-    hessian = optimize(problem, load_config(OptimizeConfig, None, ["vision.linearization_mode=HESSIAN",
-                                                                   "isam2.factorization=CHOLESKY"]))
-    assert np.abs(hessian.p - res.p).max() < 1e-3
+    # and the HESSIAN (Schur complement, eq. 55) form of the defaults matches the null-space (App. D, eq. 83)
+    # form, with Cholesky and with QR
+    for factorization in ("CHOLESKY", "QR"):
+        null_space = optimize(problem, load_config(OptimizeConfig, None, ["vision.linearization_mode=JACOBIAN_SVD",
+                                                                          f"isam2.factorization={factorization}"]))
+        assert np.abs(null_space.p - res.p).max() < 1e-3

@@ -50,10 +50,13 @@ class VisionConfig:
     """Structureless vision factors (Sec. VII, App. D): GTSAM SmartProjectionPoseFactorCal3_S2."""
 
     sigma_px: float = positive(1.0, 1000, 'px', doc="pixel noise of the observations")
-    # JACOBIAN_SVD keeps the factor in Jacobian form, which QR elimination needs for numerical robustness;
-    # HESSIAN requires CHOLESKY
+    # the two are the same cost (eq. 55 and App. D's eq. 83). With CHOLESKY, HESSIAN's updates are 20-35 %
+    # cheaper at the same ATE to the digit (benchmarks/bench_online.py --quick --variant
+    # jacobian:vision.linearization_mode=JACOBIAN_SVD): GTSAM forms the Schur complement directly, where a
+    # null-space factor is multiplied out into one. JACOBIAN_SVD keeps the Jacobian form QR needs; where
+    # CHOLESKY meets an indeterminate system and iSAM2 goes on with QR, the factors are made again in it
     linearization_mode: Literal["HESSIAN", "JACOBIAN_SVD"] = setting(
-        "JACOBIAN_SVD", "HESSIAN: Schur complement on the point; JACOBIAN_SVD: null-space projection (eq. 99)")
+        "HESSIAN", "HESSIAN: Schur complement on the point (eq. 55); JACOBIAN_SVD: null-space projection (eq. 83)")
     # re-observing a landmark a lap later is a loop closure, which makes every iSAM2 update re-eliminate
     # the trajectory in between (update time growing with the trajectory)
     max_track_gap: int = setting(5, "keyframes; an observation this long after its track's last starts a new "
@@ -147,7 +150,8 @@ class Isam2Config:
     # with a real IMU's tiny noise densities the information spans many orders of magnitude, and
     # Cholesky (which squares the condition number) can meet an indeterminate system where QR does not:
     # then iSAM2 is rebuilt with QR at that keyframe and goes on with it (run.yaml says where)
-    factorization: Literal["CHOLESKY", "QR"] = setting("CHOLESKY", "CHOLESKY (2-2.5x faster) or QR (robust)")
+    factorization: Literal["CHOLESKY", "QR"] = setting("CHOLESKY", "CHOLESKY (2-2.5x faster) or QR (robust; needs "
+                                                                   "vision.linearization_mode JACOBIAN_SVD)")
     # it bounds the updates that check at the same accuracy, but the other updates then grow along the
     # trajectory (benchmarks/bench_optimize.py measures both)
     partial_relinearization_check: bool = setting(False, "check only the top of the Bayes tree for variables "

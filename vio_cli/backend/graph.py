@@ -10,7 +10,7 @@ the platform stands still, zero-velocity and no-motion factors (config no_motion
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -107,6 +107,7 @@ class GraphBuilder:
             self.pim_params = gtsam_preintegration_params(problem.noise, -g[2], GTSAM_INTEGRATION_SIGMA)
         self.num_vision_factors = 0  # vision factors created (a grown copy counts once)
         self.vision_factors: dict[int, object] = {}  # the vision factors in the graph now, by id()
+        self.vision_observations: dict[int, list] = {}  # ... and the observations each holds (to remake it)
         T_BC = np.asarray(problem.camera.T_BS, float)
         self._t_BC = T_BC[:3, 3]
         self.camera_centres: list[np.ndarray] = []  # per keyframe, at its initial estimate (baseline gate)
@@ -233,23 +234,44 @@ class GraphBuilder:
                     continue
             if tr.factor is not None and len(tr.obs) < MIN_TRACK_OBSERVATIONS:
                 update.removed_slots.append(tr.slot)  # too few observations left in the span: remove the factor
-                del self.vision_factors[id(tr.factor)]
+                self._forget(tr.factor)
                 tr.factor, tr.slot = None, None
                 continue
             if tr.factor is not None and affected_keys and not dropped:
                 tr.factor.add(np.asarray(uv, float), X(i))  # the factor in the graph grows in place
+                self.vision_observations[id(tr.factor)].append((i, uv))
                 update.grown.append((tr.slot, X(i)))
             elif len(tr.obs) >= MIN_TRACK_OBSERVATIONS:
                 if tr.factor is not None:
                     update.removed_slots.append(tr.slot)
-                    del self.vision_factors[id(tr.factor)]
+                    self._forget(tr.factor)
                 else:
                     self.num_vision_factors += 1
                 tr.factor = self.maker.make(tr.obs)
                 self.vision_factors[id(tr.factor)] = tr.factor
+                self.vision_observations[id(tr.factor)] = list(tr.obs)
                 update.new_vision.append((tr, len(factors)))
                 factors.append(tr.factor)
         return update
+
+    def _forget(self, factor) -> None:
+        """A vision factor leaves the graph."""
+        del self.vision_factors[id(factor)]
+        del self.vision_observations[id(factor)]
+
+    def remake_vision_factors(self, linearization_mode: str) -> dict[int, object]:
+        """Every vision factor in the graph made again in `linearization_mode`, as are those made from now
+        on (a solver that changes its factorization: QR cannot eliminate HESSIAN's Schur complements).
+        Returns old factor's id() -> its copy, for the solver to put in its place."""
+        self.cfg = replace(self.cfg, vision=replace(self.cfg.vision, linearization_mode=linearization_mode))
+        self.maker = SmartFactorMaker(self.problem.camera, self.cfg.vision)
+        copies = {key: self.maker.make(obs) for key, obs in self.vision_observations.items()}
+        for tr in self.tracks.values():
+            if tr.factor is not None:
+                tr.factor = copies[id(tr.factor)]
+        self.vision_factors = {id(copies[key]): copies[key] for key in self.vision_factors}
+        self.vision_observations = {id(copies[key]): obs for key, obs in self.vision_observations.items()}
+        return copies
 
     def assign_slots(self, update: KeyframeFactors, slots) -> None:
         """Record where the solver put the new vision and no-motion factors (slots[position in update.factors])."""
@@ -283,7 +305,7 @@ class GraphBuilder:
                 tr.obs = [o for o in tr.obs if o[0] >= first_kept]
                 tr.uv_first = tuple(tr.obs[0][1].tolist()) if tr.obs else None
             else:
-                del self.vision_factors[id(tr.factor)]
+                self._forget(tr.factor)
                 tr.factor, tr.slot, tr.obs, tr.uv_first = None, None, [], None
             if not tr.obs and self.tracks.get(fid) is tr:
                 del self.tracks[fid]  # also keeps self.tracks as small as the window

@@ -139,9 +139,16 @@ class Isam2Solver(Solver):
         """CHOLESKY met an indeterminate system: the information of a real IMU's tiny noise densities
         and bias walks spans many orders of magnitude, and Cholesky squares the condition number. Go on
         with QR from here: a fresh iSAM2 given every factor (the update's included) at the linearisation
-        point. Returns its result, the slots of the update's factors and old slot -> new of the others."""
+        point. Returns its result, the slots of the update's factors and old slot -> new of the others.
+        HESSIAN vision factors are made again in JACOBIAN_SVD form (the same cost, eq. 55 and 83): QR cannot
+        eliminate their singular Schur complements."""
         self.cfg = replace(self.cfg, isam2=replace(self.cfg.isam2, factorization="QR"))
         self.fell_back_to_qr_at = update.index
+        if self.cfg.vision.linearization_mode == "HESSIAN":
+            self.cfg = replace(self.cfg, vision=replace(self.cfg.vision, linearization_mode="JACOBIAN_SVD"))
+            copies = self.graph.remake_vision_factors("JACOBIAN_SVD")
+            self.by_slot = {s: copies.get(id(f), f) for s, f in self.by_slot.items()}
+            update.factors[:] = [copies.get(id(f), f) for f in update.factors]
         for slot in update.removed_slots:
             self.by_slot.pop(slot, None)
         graph, mapping = self._graph()
