@@ -253,3 +253,8 @@ def serve(receive: Connection, send: Connection) -> None:
 
 if __name__ == "__main__":
     serve(Connection(int(sys.argv[1]), writable=False), Connection(int(sys.argv[2]), readable=False))
+    # everything is written and sent: skip the interpreter's teardown, which frees the graph object by object
+    # (half a second on the MH_03 render of bench_end_to_end.py, with the parent waiting for this exit)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
