@@ -63,6 +63,7 @@ def test_a_real_imus_still_start_is_seen_still(tmp_path):
     assert run.realtime_max_percent < 2.0  # measured 0.73 % of the 7.7 m; 4.5 m off before the fix
     info = yaml.safe_load((next(tmp_path.rglob("run.yaml"))).read_text())
     assert info["still_keyframes"] >= 15  # of the 17 in the 3.5 s still start at 5 Hz (0 before)
+    assert info["qr_from_keyframe"] is None  # CHOLESKY all along
 
 
 def test_slow_motion_is_not_still(circle, monkeypatch):
