@@ -50,11 +50,12 @@ class VisionConfig:
     """Structureless vision factors (Sec. VII, App. D): GTSAM SmartProjectionPoseFactorCal3_S2."""
 
     sigma_px: float = positive(1.0, 1000, 'px', doc="pixel noise of the observations")
-    # the two are the same cost (eq. 55 and App. D's eq. 83). With CHOLESKY, HESSIAN's updates are 20-35 %
-    # cheaper at the same ATE to the digit (benchmarks/bench_online.py --quick --variant
-    # jacobian:vision.linearization_mode=JACOBIAN_SVD): GTSAM forms the Schur complement directly, where a
-    # null-space factor is multiplied out into one. JACOBIAN_SVD keeps the Jacobian form QR needs; where
-    # CHOLESKY meets an indeterminate system and iSAM2 goes on with QR, the factors are made again in it
+    # the two are the same cost (eq. 55 and App. D's eq. 83). With CHOLESKY, HESSIAN's median update is lower
+    # by about a quarter at the same ATE to the digit (benchmarks/bench_online.py --quick --variant
+    # jacobian:vision.linearization_mode=JACOBIAN_SVD; docs/results.md): GTSAM forms the Schur complement
+    # directly, where a null-space factor is multiplied out into one. JACOBIAN_SVD keeps the Jacobian form
+    # QR needs; where CHOLESKY meets an indeterminate system and iSAM2 goes on with QR, the factors are made
+    # again in it
     linearization_mode: Literal["HESSIAN", "JACOBIAN_SVD"] = setting(
         "HESSIAN", "HESSIAN: Schur complement on the point (eq. 55); JACOBIAN_SVD: null-space projection (eq. 83)")
     # re-observing a landmark a lap later is a loop closure, which makes every iSAM2 update re-eliminate
