@@ -229,6 +229,33 @@ def test_track_span_bounds_every_factor():
             assert max(keys) - min(keys) < span
             widest = max(widest, max(keys) - min(keys))
     assert widest > 30 and removed > 0  # laps are linked, and old views were dropped
+@pytest.mark.parametrize("growth", ["replace", "affected-keys"])
+def test_vision_factors_remade_in_another_form_are_the_same_factors(growth):
+    """GraphBuilder.remake_vision_factors (the CHOLESKY -> QR fallback): every vision factor in the graph,
+    those of tracks that started afresh after a gap included, is made again in JACOBIAN_SVD form over the
+    same views, with the same error (eq. 55 and eq. 83 are one cost), and the tracks hold the copies."""
+    problem, ds = simulated_problem(20.0, seed=1)
+    cfg = load_config(OptimizeConfig, None, [f"vision.growth={growth}", "vision.max_track_gap=1"])
+    builder = GraphBuilder(problem, cfg)
+    gt, values = ds.groundtruth, gtsam.Values()
+    for i in range(builder.num_keyframes):
+        j = int(np.searchsorted(gt.t_ns, builder.keyframe_times[i]))
+        values.insert(gtsam.Symbol("x", i).key(), gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]))
+        latest = KeyframeState(gtsam.Pose3(gtsam.Rot3(gt.R[j]), gt.p[j]), gt.v[j], make_bias(gt.bg[j], gt.ba[j]))
+        builder.keyframe(i, latest)
+    old = dict(builder.vision_factors)
+    orphans = set(old) - {id(tr.factor) for tr in builder.tracks.values() if tr.factor is not None}
+    assert cfg.vision.linearization_mode == "HESSIAN" and len(old) > 100 and orphans  # (gaps left factors behind)
+    copies = builder.remake_vision_factors("JACOBIAN_SVD")
+    assert set(copies) == set(old) and builder.cfg.vision.linearization_mode == "JACOBIAN_SVD"
+    for key, factor in old.items():
+        copy = copies[key]
+        assert list(copy.keys()) == list(factor.keys())
+        assert copy.error(values) == pytest.approx(factor.error(values), rel=1e-9, abs=1e-12)
+    assert {id(f) for f in builder.vision_factors.values()} == {id(f) for f in copies.values()}
+    assert all(id(tr.factor) in builder.vision_factors for tr in builder.tracks.values() if tr.factor is not None)
+
+
 def test_growing_factors_in_place_equals_replacing_them(run30):
     """vision.growth = affected-keys (ISAM2UpdateParams.newAffectedKeys on the factor's slot) and
     replace (removeFactorIndices + a grown copy) describe the same graph: same estimate."""

@@ -87,3 +87,18 @@ def test_a_solver_written_against_the_interface_runs_through_the_driver(monkeypa
     np.testing.assert_allclose(ours.p_newest, batch.p_newest, atol=1e-9)
     np.testing.assert_allclose(ours.pose_cov, batch.pose_cov, rtol=1e-6, atol=1e-15)
     assert ours.stats["smart_factors"] == batch.stats["smart_factors"] > 0
+
+
+def test_final_marginals_are_computed_once_and_only_when_read():
+    """FinalEstimate.pose_cov: an estimate the final repair replaces is never written, so its marginals (a walk
+    of the Bayes tree per keyframe) are not computed unless read, and once at most."""
+    calls = []
+
+    def pose_marginals():
+        calls.append(1)
+        return np.zeros((2, 6, 6))
+
+    final = FinalEstimate([], pose_marginals, gtsam.Values())
+    assert calls == []
+    assert final.pose_cov.shape == (2, 6, 6) and final.pose_cov is final.pose_cov
+    assert calls == [1]
