@@ -85,6 +85,11 @@ class KeyframeState:
     velocity: np.ndarray
     bias: gtsam.imuBias.ConstantBias
 
+    @classmethod
+    def from_values(cls, values: gtsam.Values, i: int) -> "KeyframeState":
+        """Keyframe i's variables X(i), V(i), B(i) in `values`."""
+        return cls(values.atPose3(X(i)), np.asarray(values.atVector(V(i))), values.atConstantBias(B(i)))
+
 
 class GraphBuilder:
     """The factors and initial values of each keyframe, and the feature tracks behind the vision factors."""

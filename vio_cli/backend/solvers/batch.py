@@ -10,7 +10,7 @@ import time
 import gtsam
 import numpy as np
 
-from vio_cli.backend.factors import B, V, X
+from vio_cli.backend.factors import X
 from vio_cli.backend.graph import KeyframeFactors, KeyframeState
 from vio_cli.backend.solvers.base import FinalEstimate, KeyframeAdded, Solver, SolveStep, levenberg_marquardt
 
@@ -60,8 +60,7 @@ class BatchSolver(Solver):
         return None
 
     def estimate(self, i: int) -> KeyframeState:
-        v = self.values
-        return KeyframeState(v.atPose3(X(i)), np.asarray(v.atVector(V(i))), v.atConstantBias(B(i)))
+        return KeyframeState.from_values(self.values, i)
 
     def marginal(self, key: int) -> np.ndarray:
         if self._marginals is None:

@@ -120,7 +120,7 @@ class FixedLagSolver(Solver):
         n = self.newest + 1
         states, cov = list(self.final_states[:n]), self.final_cov[:n].copy()
         for k in range(self.first_in_window, n):
-            states[k] = KeyframeState(est.atPose3(X(k)), np.asarray(est.atVector(V(k))), est.atConstantBias(B(k)))
+            states[k] = KeyframeState.from_values(est, k)
             cov[k] = self.smoother.marginalCovariance(X(k))
         return FinalEstimate(states, lambda: cov, est, stats=dict(
             window_keyframes_final=n - self.first_in_window, window_variables=np.array(self.window_variables),

@@ -223,8 +223,7 @@ class Isam2Solver(Solver):
             # the final repair: finish() follows, and its final pass linearises the whole graph at LM's result
             # (a fresh iSAM2 here would be one batch elimination more: 0.13 s on the MH_03 fisheye render)
             self.isam, self.final_start = None, values
-            self._latest = KeyframeState(values.atPose3(X(self.newest)), np.asarray(values.atVector(V(self.newest))),
-                                         values.atConstantBias(B(self.newest)))
+            self._latest = KeyframeState.from_values(values, self.newest)
             return mapping
         self.isam = gtsam.ISAM2(isam2_params(self.cfg))
         self.isam.update(graph, values)
@@ -255,8 +254,7 @@ class Isam2Solver(Solver):
             return (np.array([isam.marginalCovariance(X(i)) for i in range(n)]) if written
                     else np.full((n, 6, 6), np.nan))
 
-        states = [KeyframeState(est.atPose3(X(i)), np.asarray(est.atVector(V(i))), est.atConstantBias(B(i)))
-                  for i in range(n)]
+        states = [KeyframeState.from_values(est, i) for i in range(n)]
         return FinalEstimate(states, pose_marginals, est, stats=dict(variables_reeliminated=np.array(self.reeliminated),
                                                           variables_relinearized=np.array(self.relinearized),
                                                           estimate_ms=np.array(self.estimate_ms),
