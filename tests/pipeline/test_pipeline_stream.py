@@ -126,3 +126,17 @@ def test_rows_as_written_are_the_rows_read_back_from_the_file(tmp_path):
     back, written = read_tracks(tmp_path / "tracks.csv"), as_written(tracks)
     for name in ("t_ns", "feature_id", "uv", "camera_id"):
         np.testing.assert_array_equal(getattr(written, name), getattr(back, name), err_msg=name)
+
+
+def test_the_back_end_process_does_its_imports_and_numbas_first_dispatch_before_its_job(tmp_path):
+    """serve() warms up before it reads its job, while the parent still starts its front end: in a fresh
+    interpreter, warm_up() leaves gtsam, the back end and numba's typing registries (loaded by the first
+    call of any kernel) in place."""
+    import subprocess
+    import sys
+
+    modules = ("gtsam", "vio_cli.backend.optimize", "vio_cli.pipeline.optimize", "numba.np.arraymath")
+    code = (f"import sys; from vio_cli.pipeline.stream import warm_up; m = {modules!r}; "
+            "before = [x in sys.modules for x in m]; warm_up(); print(before, [x in sys.modules for x in m])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
+    assert done.stdout.split() and done.stdout.strip() == f"{[False] * 4} {[True] * 4}"

@@ -165,8 +165,8 @@ def plan_stages(dataset: Path, out_dir: Path, cfg: PipelineConfig, cfg_dir: Path
         frontend_cfg = stage_config(FrontendConfig, TRACK, path)
 
         def track(hooks):
+            backend = streamed_backend()  # first: its start overlaps the front end's imports (one core busy)
             from vio_cli.pipeline.track import run_track
-            backend = streamed_backend()
             try:
                 run = run_track(source, tracks, frontend_cfg, hooks=hooks,
                                 on_keyframe=None if backend is None else backend.keyframe)

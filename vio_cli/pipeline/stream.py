@@ -221,12 +221,24 @@ def _same_state(a, b) -> bool:
     return True
 
 
+def warm_up() -> None:
+    """What the first keyframes would otherwise wait for, done while the parent starts its front end (its
+    imports, the gyro's integration: one core busy, the other free): the back end's imports (gtsam) and
+    numba's first dispatch, which loads its typing registries once per process (about half a second of a
+    core, whichever kernel comes first)."""
+    import vio_cli.pipeline.optimize  # noqa: F401
+    from vio_cli.geometry import so3
+
+    so3.exp(np.zeros(3))
+
+
 def serve(receive: Connection, send: Connection) -> None:
     """The back-end process: the job, keyframes in, and at the end (the files written) `vio optimize`'s run
     out."""
     gc.disable()  # as backend.optimize pauses it: the graph's callbacks make full collections slow
     said: list[str] = []  # the back end's warning lines, for the parent to say
     try:
+        warm_up()
         job = receive.recv()
         stream = StreamedEstimate(job)
         while True:
