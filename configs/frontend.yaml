@@ -16,6 +16,7 @@ tracking:                         # KLT frame to frame, each feature predicted f
   constant_velocity: true         # no gyro, no global_shift: predict from each feature's last velocity
   global_shift: true              # no gyro: predict from the image's shift (phase correlation, blur-proof)
   max_lost_frames: 2              # frames a track lost in view (blur) is re-tried on before it ends
+  forward_backward: unless-gyro-confirmed  # frame to frame, tracks tracked back must land within 1 px of where they started: always, except where a gyro the images confirmed predicts them, or never
   static_scene_motion_px: 40.0    # px; a track put while the rotation moves the scene this far is an overlay (dropped); 0: no check
 
 outliers:                         # RANSAC on the epipolar constraint between consecutive frames.

@@ -216,3 +216,44 @@ def test_a_gyro_that_does_not_explain_the_images_is_dropped(rendered):
     # after it is dropped, the tracks are as good as those of a tracker never given the gyro
     plain = track_dataset(rendered, load_config(FrontendConfig, None, ["tracking.use_gyro=false"]))
     assert len(wrong.tracks) >= 0.8 * len(plain.tracks)
+
+
+def test_the_forward_backward_check_is_left_out_once_the_images_confirm_the_gyro(rendered, monkeypatch):
+    """tracking.forward_backward: frame to frame, the second KLT pass runs by default until GyroCheck has
+    confirmed the gyro's rotation (a wrong one's predictions need it: a phone's IMU), then no more; a wrong
+    T_BS rotation keeps it on throughout, as do `always` and the keyframe anchoring's own check."""
+    from vio_cli.frontend import anchoring, klt
+    from vio_cli.frontend.gyro import debias_gyro
+    from vio_cli.frontend.tracker import track_sequence
+    from vio_cli.io.images import iter_frames
+
+    checks: list[float] = []
+    plain = klt.KltTracker.klt
+
+    def recorded(self, template, image, p0, guess, win, levels, forward_backward_px):
+        if (win, levels) != (anchoring.ANCHOR_WIN_SIZE, anchoring.ANCHOR_LEVELS):  # frame to frame
+            checks.append(forward_backward_px)
+        return plain(self, template, image, p0, guess, win, levels, forward_backward_px)
+
+    monkeypatch.setattr(klt.KltTracker, "klt", recorded)
+    ds = open_dataset(rendered)
+    sensor = ds.camera_sensor()
+    camera = CameraModel.from_sensor(sensor)
+    frames = list_frames(ds.camera_frames())
+    wrong = sensor.T_BS[:3, :3] @ so3.exp([0.0, 0.0, np.pi / 2])
+    runs = {}
+    for name, mode, R_BC in (("default", "unless-gyro-confirmed", sensor.T_BS[:3, :3]),
+                             ("always", "always", sensor.T_BS[:3, :3]),
+                             ("wrong gyro", "unless-gyro-confirmed", wrong)):
+        cfg = load_config(FrontendConfig, None, [f"tracking.forward_backward={mode}"])
+        imu, _ = debias_gyro(ds.imu(), cfg)
+        checks.clear()
+        track_sequence(iter_frames(frames, sensor.resolution), camera, cfg, R_BC=R_BC, imu=imu,
+                       frame_times_ns=frames.t_ns, warn=lambda _: None)
+        runs[name] = list(checks)
+    default = runs["default"]
+    confirmed_at = default.index(0.0)  # after the 10 turning frames of GyroCheck
+    assert confirmed_at >= 10 and set(default[:confirmed_at]) == {1.0} and set(default[confirmed_at:]) == {0.0}
+    assert len(default) - confirmed_at >= len(default) / 2
+    assert set(runs["always"]) == {1.0} and set(runs["wrong gyro"]) == {1.0}
+    assert FrontendConfig().tracking.forward_backward == "unless-gyro-confirmed"

@@ -15,6 +15,7 @@ from vio_cli.frontend.live_tracks import LiveTracks
 ANCHOR_KEYFRAMES = True
 ANCHOR_WIN_SIZE, ANCHOR_LEVELS = 7, 1
 ANCHOR_MAX_SHIFT_PX = 2.0
+ANCHOR_FORWARD_BACKWARD_PX = 1.0  # the refinement's forward-backward check (KltTracker.klt)
 ANCHOR_KEEP_UNREFINED = True
 # between consecutive keyframes, on the observations the back end gets, the epipolar check is tighter
 # than frame to frame (tracking through blur and a rolling shutter is only good to a pixel or two; the
@@ -41,7 +42,7 @@ class KeyframeAnchor:
         if not ANCHOR_KEYFRAMES or self.image is None or len(seen) == 0:
             return keep
         _, ok, p1 = self.klt.klt(self.image, image, live.kf_pts[seen], live.pts[seen], ANCHOR_WIN_SIZE,
-                                 ANCHOR_LEVELS)
+                                 ANCHOR_LEVELS, ANCHOR_FORWARD_BACKWARD_PX)
         shift = np.linalg.norm(p1 - live.pts[seen], axis=1) * self.klt.preprocessor.downscale
         good = ok & (shift < ANCHOR_MAX_SHIFT_PX)
         live.pts[seen[good]] = p1[good]

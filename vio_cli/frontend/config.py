@@ -42,6 +42,13 @@ class TrackingConfig:
     constant_velocity: bool = setting(True, "no gyro, no global_shift: predict from each feature's last velocity")
     global_shift: bool = setting(True, "no gyro: predict from the image's shift (phase correlation, blur-proof)")
     max_lost_frames: int = setting(2, "frames a track lost in view (blur) is re-tried on before it ends")
+    # a second KLT pass, a fifth of the tracking's time: it catches the wrong matches of a wide search (no gyro:
+    # 21 px windows from the image's shift) and of a wrong gyro's prediction (a phone's IMU that does not turn
+    # with its camera, until GyroCheck drops it); a 7 px search from a gyro the images confirmed has two-point
+    # RANSAC given its rotation and the keyframe anchoring (frontend.anchoring) behind it
+    forward_backward: Literal["always", "unless-gyro-confirmed", "never"] = setting(
+        "unless-gyro-confirmed", "frame to frame, tracks tracked back must land within 1 px of where they started: "
+                                 "always, except where a gyro the images confirmed predicts them, or never")
     static_scene_motion_px: float = bounded(40.0, 0, 10_000, unit='px',
                                             doc="a track put while the rotation moves the scene this far is "
                                                 "an overlay (dropped); 0: no check")

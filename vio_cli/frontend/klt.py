@@ -29,12 +29,16 @@ KLT_WIN_SIZE, KLT_LEVELS = 21, 3
 KLT_WIN_SIZE_GYRO, KLT_LEVELS_GYRO = 7, 3
 KLT_MAX_ITERATIONS, KLT_EPSILON = 20, 0.03  # the iteration's stop: OpenCV's criteria
 KLT_MIN_EIGEN_THRESHOLD = 1e-4  # OpenCV's minEigThreshold: a flat patch has no position to find
-# forward-backward check: a track tracked back to the previous frame must land within this (full-resolution
-# px) of where it started, else the forward match was a wrong one
-FORWARD_BACKWARD_PX = 1.0
 # a frame losing at least this many and this fraction of its tracks in view at once (blur) keeps them for
 # a re-try on the next tracking.max_lost_frames frames: each re-try costs a KLT call per group
 MIN_LOST_TO_RETRY, MIN_LOST_FRACTION_TO_RETRY = 5, 0.1
+# the forward-backward check frame to frame (tracking.forward_backward): a track tracked back to the previous
+# frame must land within this (full-resolution px) of where it started, else the forward match was a wrong one
+FORWARD_BACKWARD_PX = 1.0
+
+
+def _inside(p: np.ndarray, w: int, h: int) -> np.ndarray:
+    return (p[:, 0] >= 0) & (p[:, 1] >= 0) & (p[:, 0] <= w - 1) & (p[:, 1] <= h - 1)
 
 
 @dataclass
@@ -62,11 +66,13 @@ class KltTracker:
         self.threshold_px = threshold_px  # of the frame-to-frame epipolar check
         self._criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, KLT_MAX_ITERATIONS, KLT_EPSILON)
         self.lost: list[LostTracks] = []
+        self.gyro_confirmed = False  # the images confirmed the gyro's rotation (GyroCheck.confirmed)
 
     def klt(self, template: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray, win: int,
-            levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pyramidal KLT of p0 (template) into image from `guess`, with a forward-backward check:
-        (found, passed the check, positions)."""
+            levels: int, forward_backward_px: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pyramidal KLT of p0 (template) into image from `guess`, with a forward-backward check: tracked
+        back into `template`, a match must land within forward_backward_px (full-resolution px; 0: no check)
+        of where it started, else it was a wrong one. (found, passed the check, positions)."""
         if len(p0) == 0:
             return np.zeros(0, bool), np.zeros(0, bool), np.empty((0, 2), np.float32)
         flags = cv2.OPTFLOW_USE_INITIAL_FLOW
@@ -75,6 +81,10 @@ class KltTracker:
         p1, st, _ = cv2.calcOpticalFlowPyrLK(template, image, p0, guess.copy(), winSize=(win, win),
                                              maxLevel=levels, criteria=self._criteria, flags=flags,
                                              minEigThreshold=KLT_MIN_EIGEN_THRESHOLD)
+        h, w = self.preprocessor.shape
+        found = (st.ravel() == 1) & _inside(p1.reshape(-1, 2), w, h)
+        if forward_backward_px <= 0:
+            return found, found, p1.reshape(-1, 2)
         # backward from where the forward pass landed, undoing the predicted motion, so that a
         # wrong forward match does not get "confirmed" by starting next to the original point
         back_guess = (p1 - (guess - p0)).astype(np.float32)
@@ -82,13 +92,9 @@ class KltTracker:
                                                        winSize=(win, win), maxLevel=levels,
                                                        criteria=self._criteria, flags=flags,
                                                        minEigThreshold=KLT_MIN_EIGEN_THRESHOLD)
-        p1 = p1.reshape(-1, 2)
-        h, w = self.preprocessor.shape
-        inside = (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1)
-        found = (st.ravel() == 1) & inside
         fb_err = np.linalg.norm((p0_back - p0).reshape(-1, 2), axis=1)
-        ok = found & (st_back.ravel() == 1) & (fb_err < FORWARD_BACKWARD_PX / self.preprocessor.downscale)
-        return found, ok, p1
+        ok = found & (st_back.ravel() == 1) & (fb_err < forward_backward_px / self.preprocessor.downscale)
+        return found, ok, p1.reshape(-1, 2)
 
     def follow(self, tracks: LiveTracks, template: np.ndarray, image: np.ndarray, R: np.ndarray | None,
                dt_s: float) -> tuple[LiveTracks, LiveTracks, int, np.ndarray]:
@@ -97,7 +103,9 @@ class KltTracker:
         tracks' undistorted positions in `template`)."""
         guess, gyro = self.prediction.predict(tracks, template, image, R, dt_s)
         win, levels = (KLT_WIN_SIZE_GYRO, KLT_LEVELS_GYRO) if gyro else (KLT_WIN_SIZE, KLT_LEVELS)
-        _, ok, p1 = self.klt(template, image, tracks.pts, guess, win, levels)
+        mode = self.config.forward_backward
+        check = mode == "always" or (mode == "unless-gyro-confirmed" and not (gyro and self.gyro_confirmed))
+        _, ok, p1 = self.klt(template, image, tracks.pts, guess, win, levels, FORWARD_BACKWARD_PX if check else 0.0)
         uv_cur = self.camera.undistort(self.preprocessor.to_full(p1[ok]))
         inlier = self.epipolar_inliers(tracks.uv[ok], uv_cur, R, self.threshold_px)
         keep = np.flatnonzero(ok)[inlier]

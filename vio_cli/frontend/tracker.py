@@ -128,6 +128,7 @@ class FeatureTracker:
         followed, lost, rejected, before = self.klt.follow(self.live, self.prev_image, image, R_prev_cur, dt_s)
         if R_prev_cur is not None:
             self.gyro_check.add(before, followed.uv, R_prev_cur)
+            self.klt.gyro_confirmed = self.gyro_check.confirmed
         R_frame = self._frame_rotation(before, followed.uv, R_prev_cur)
         scene_motion = self.fixed.scene_motion(before, R_frame)
         recovered, bad = self.klt.retry_lost(image, t_ns, R_prev_cur)
