@@ -13,7 +13,7 @@ import numpy as np
 
 from vio_cli.frontend.config import TrackingConfig
 from vio_cli.frontend.live_tracks import LiveTracks
-from vio_cli.frontend.prediction import MotionPrediction
+from vio_cli.frontend.prediction import GyroCheck, MotionPrediction
 from vio_cli.frontend.preprocess import Preprocessor
 from vio_cli.geometry.camera import CameraModel
 
@@ -57,7 +57,8 @@ class KltTracker:
     """KLT frame to frame (config: tracking.*) and the lost tracks kept for re-trying."""
 
     def __init__(self, camera: CameraModel, config: TrackingConfig, preprocessor: Preprocessor,
-                 prediction: MotionPrediction, epipolar_inliers: EpipolarInliers, threshold_px: float):
+                 prediction: MotionPrediction, epipolar_inliers: EpipolarInliers, threshold_px: float,
+                 gyro_check: GyroCheck):
         self.camera = camera
         self.config = config
         self.preprocessor = preprocessor
@@ -66,7 +67,7 @@ class KltTracker:
         self.threshold_px = threshold_px  # of the frame-to-frame epipolar check
         self._criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, KLT_MAX_ITERATIONS, KLT_EPSILON)
         self.lost: list[LostTracks] = []
-        self.gyro_confirmed = False  # the images confirmed the gyro's rotation (GyroCheck.confirmed)
+        self.gyro_check = gyro_check  # whether the images confirmed the gyro's rotation (forward_backward)
 
     def klt(self, template: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray, win: int,
             levels: int, forward_backward_px: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -104,7 +105,7 @@ class KltTracker:
         guess, gyro = self.prediction.predict(tracks, template, image, R, dt_s)
         win, levels = (KLT_WIN_SIZE_GYRO, KLT_LEVELS_GYRO) if gyro else (KLT_WIN_SIZE, KLT_LEVELS)
         mode = self.config.forward_backward
-        check = mode == "always" or (mode == "unless-gyro-confirmed" and not (gyro and self.gyro_confirmed))
+        check = mode == "always" or (mode == "unless-gyro-confirmed" and not (gyro and self.gyro_check.confirmed))
         _, ok, p1 = self.klt(template, image, tracks.pts, guess, win, levels, FORWARD_BACKWARD_PX if check else 0.0)
         uv_cur = self.camera.undistort(self.preprocessor.to_full(p1[ok]))
         inlier = self.epipolar_inliers(tracks.uv[ok], uv_cur, R, self.threshold_px)

@@ -91,7 +91,7 @@ class FeatureTracker:
         self.epipolar = EpipolarCheck(camera, config.outliers, np.random.default_rng(seed))
         self.gyro_check = GyroCheck(camera, tc)
         self.klt = KltTracker(camera, tc, self.preprocessor, MotionPrediction(camera, tc, self.preprocessor),
-                              self._epipolar_inliers, config.outliers.threshold_px)
+                              self._epipolar_inliers, config.outliers.threshold_px, self.gyro_check)
         self.anchor = KeyframeAnchor(self.klt, KEYFRAME_THRESHOLD_PX)
         self.keyframes = KeyframePolicy(camera, config.keyframes)
         self.fixed = FixedRegionFilter(camera, tc, self.preprocessor, self.detector.min_distance)
@@ -128,7 +128,6 @@ class FeatureTracker:
         followed, lost, rejected, before = self.klt.follow(self.live, self.prev_image, image, R_prev_cur, dt_s)
         if R_prev_cur is not None:
             self.gyro_check.add(before, followed.uv, R_prev_cur)
-            self.klt.gyro_confirmed = self.gyro_check.confirmed
         R_frame = self._frame_rotation(before, followed.uv, R_prev_cur)
         scene_motion = self.fixed.scene_motion(before, R_frame)
         recovered, bad = self.klt.retry_lost(image, t_ns, R_prev_cur)

@@ -224,8 +224,8 @@ def _same_state(a, b) -> bool:
 def warm_up() -> None:
     """What the first keyframes would otherwise wait for, done while the parent starts its front end (its
     imports, the gyro's integration: one core busy, the other free): the back end's imports (gtsam) and
-    numba's first dispatch, which loads its typing registries once per process (about half a second of a
-    core, whichever kernel comes first)."""
+    numba's first dispatch, which loads its typing registries once per process (about a third of a second
+    of a core, whichever kernel comes first)."""
     import vio_cli.pipeline.optimize  # noqa: F401
     from vio_cli.geometry import so3
 
