@@ -7,7 +7,12 @@ default start, init auto, with the defaults).
 
 Streams: those of benchmarks/bench_online.py (vio_cli.studies.online: real EuRoC IMU and motion,
 synthetic tracks, still and moving starts, at most 60 s each) and the paper's scenario
-(`vio simulate`, 2.5 Hz keyframes, 50 observations, seed 0, the whole 120 m circle).
+(`vio simulate`, 2.5 Hz keyframes, 50 observations, seed 0, the whole 120 m circle). The circle is the
+one stream whose landmarks come back (a lap later, under the same ids, as only a simulator's data
+association gives): the reference ties every lap to the others through its one factor per id, so
+there vio-cli runs with its preset for such data, configs/optimize_local_map.yaml (a landmark seen
+again within 50 keyframes rejoins its factor), both starts; the defaults' figures are printed beside
+(with them every return starts a new track: no loop is closed).
 
 Printed per stream: the reference's update time (median, p95, sum), its whole run (reading, graph
 building, updates, its estimate after each, writing; the interpreter's start and imports apart) and its
@@ -29,6 +34,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import re
+import shlex
 import subprocess
 import sys
 import time
@@ -43,6 +49,7 @@ from vio_cli.studies.online import DATA, REPO, STREAMS, ate_percent, cut, run_on
 COMMAND = "python benchmarks/bench_vs_gtsam.py"
 REFERENCE = REPO.parent / "shared" / "tools" / "gtsam_plain_vio.py"
 CACHE = Path(__file__).resolve().parent / ".cache" / "online"
+LOCAL_MAP = REPO / "configs" / "optimize_local_map.yaml"  # the preset for landmarks that come back
 PRINTED = re.compile(r"update median ([\d.]+) ms p95 ([\d.]+) ms, total ([\d.]+) s")
 
 
@@ -116,24 +123,32 @@ def main() -> int:
     CACHE.mkdir(parents=True, exist_ok=True)
     cases = []
     if "paper circle" in args.streams:
-        cases.append(("paper circle", "whole", paper_scenario()))
+        cases.append(("paper circle", "whole", paper_scenario(), LOCAL_MAP))
     for stream in STREAMS:
         if stream.name in args.streams:
             folder = stream_folder(stream, CACHE)
             chosen = starts(folder)[:2] if args.quick else starts(folder)
-            cases += [(stream.name, s.label, cut(folder, s, CACHE, stream)) for s in chosen]
+            cases += [(stream.name, s.label, cut(folder, s, CACHE, stream), None) for s in chosen]
     print(f"{'stream':22s} {'start':11s} | {'reference: med/p95 ms':>21s} {'upd s':>6s} {'final%':>7s} {'online%':>8s}"
           f" | {'vio (gt): med/p95 ms':>20s} {'upd s':>6s} {'marg s':>6s} {'opt s':>6s} {'final%':>7s} {'online%':>8s}"
           f" | {'vio (auto): final%':>18s} {'online%':>8s} | {'upd/ref':>7s} {'opt-marg/ref run':>16s}")
     misses = []
-    for name, label, folder in cases:
+    notes = []
+    for name, label, folder, config in cases:
         refs, runs = [], []
         for _ in range(max(args.repeats, 1)):  # interleaved: a change of load hits both sides alike
             refs.append(run_reference(folder))
             # the outputs the reference gives (trajectories): no covariance_smoothed.csv (its final marginals)
-            runs.append(run_online(folder, "out_gt", "groundtruth", ("output.smoothed_covariance=false",)))
+            runs.append(run_online(folder, "out_gt", "groundtruth", ("output.smoothed_covariance=false",), config))
         ref, ours = median_reference(refs), median_vio(runs)
-        auto = run_online(folder, "out_defaults_auto", "auto")
+        auto = run_online(folder, "out_defaults_auto", "auto", (), config)
+        if config is not None:
+            plain = run_online(folder, "out_defaults_gt", "groundtruth", ("output.smoothed_covariance=false",))
+            with_defaults = (f"final {plain.final_percent:.3f} %, online {plain.realtime_percent:.3f} %, optimize "
+                             f"{plain.optimize_s:.1f} s" if not plain.exit_code else
+                             f"exit {plain.exit_code}: {plain.error[:60]}")
+            notes.append(f"{name}: vio-cli with {config.relative_to(REPO)} (both starts); with the defaults "
+                         f"(ground-truth start) {with_defaults}")
         row = f"{name:22s} {label:11s} | "
         if "failed" in ref:
             row += f"{ref['failed'][:44]:44s}"
@@ -163,9 +178,11 @@ def main() -> int:
             misses.append(f"{name}/{label}: reference failed; vio {ours.final_percent:.3f} / "
                           f"{ours.realtime_percent:.3f}")
         print(row, flush=True)
+    for note in notes:
+        print(note)
     print("\ntargets (time <= 1.0x, final and online ATE <= the reference's; where it fails, bench_online's bounds): "
           + ("met" if not misses else f"MISSED at {len(misses)}: " + "; ".join(misses)))
-    print(f"\ncommand: {COMMAND} {' '.join(sys.argv[1:])}")
+    print(f"\ncommand: {COMMAND} {shlex.join(sys.argv[1:])}")
     return 0
 
 

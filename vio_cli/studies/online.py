@@ -154,13 +154,14 @@ def ate_percent(t_s: np.ndarray, p: np.ndarray, gt, path_m: float) -> tuple[floa
     return 100 * float(np.sqrt(np.mean(err ** 2))) / path_m, 100 * float(err.max()) / path_m
 
 
-def run_online(cut_folder: Path, out_name: str, init: str, sets: tuple[str, ...] = ()) -> OnlineRun:
-    """`vio preintegrate` (the cut's keyframes, zero bias) and `vio optimize --set init=INIT --set ...`
-    on a cut folder, as the CLI runs them; the outputs go to cut_folder/out_name."""
+def run_online(cut_folder: Path, out_name: str, init: str, sets: tuple[str, ...] = (),
+               config: Path | None = None) -> OnlineRun:
+    """`vio preintegrate` (the cut's keyframes, zero bias) and `vio optimize [--config CONFIG] --set
+    init=INIT --set ...` on a cut folder, as the CLI runs them; the outputs go to cut_folder/out_name."""
     pre = cut_folder / "preintegrated.npz"
     if not pre.is_file():
         run_preintegrate(cut_folder, pre, ImuConfig(), KeyframeSchedule(file=cut_folder / "tracks.csv"))
-    cfg = load_config(OptimizeConfig, None, [f"init={init}", *sets])
+    cfg = load_config(OptimizeConfig, config, [f"init={init}", *sets])
     out = cut_folder / out_name
     warnings: list[str] = []
     run = OnlineRun()
