@@ -25,7 +25,16 @@ final and online ATE <= the reference's; where the reference fails, vio-cli with
 
 Times are medians over --repeats runs of each side, the two interleaved (the accuracies are deterministic).
 
-Run: python benchmarks/bench_vs_gtsam.py [--quick] [--repeats N] [--streams ...]
+--front-end-ids gives both sides the tracks a real front end would write: the simulated streams give a
+landmark seen again after a gap its old id (free loop closures, which the reference takes and vio-cli's
+vision.max_track_gap leaves), a front end that lost it a new one (vio_cli.studies.online.with_front_end_ids).
+--reference runs another script of the reference's interface (DATASET OUT.tum, its printed line), e.g. a
+corrected copy kept outside the project: the reference integrates each interval from the first IMU sample at
+or after the keyframe, dropping the time before it (3.15 ms of each interval on every simulated stream here,
+whose keyframes lie 1.85 ms after an IMU sample; docs/results.md measures what that does).
+
+Run: python benchmarks/bench_vs_gtsam.py [--quick] [--repeats N] [--streams ...] [--front-end-ids]
+     [--reference FILE]
 (skips, saying why, where ../shared/tools or ../shared/data is absent)
 """
 
@@ -42,9 +51,20 @@ from pathlib import Path
 
 import numpy as np
 
+from vio_cli.backend.config import OptimizeConfig
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.tum import read_tum
-from vio_cli.studies.online import DATA, REPO, STREAMS, ate_percent, cut, run_online, starts, stream_folder
+from vio_cli.studies.online import (
+    DATA,
+    REPO,
+    STREAMS,
+    ate_percent,
+    cut,
+    run_online,
+    starts,
+    stream_folder,
+    with_front_end_ids,
+)
 
 COMMAND = "python benchmarks/bench_vs_gtsam.py"
 REFERENCE = REPO.parent / "shared" / "tools" / "gtsam_plain_vio.py"
@@ -71,10 +91,10 @@ def import_seconds() -> float:
     return time.perf_counter() - t0
 
 
-def run_reference(folder: Path) -> dict:
+def run_reference(folder: Path, reference: Path = REFERENCE) -> dict:
     out = folder / "plain.tum"
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, str(REFERENCE), str(folder), str(out)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, str(reference), str(folder), str(out)], capture_output=True, text=True)
     wall = time.perf_counter() - t0
     m = PRINTED.search(proc.stdout)
     if proc.returncode != 0 or m is None:
@@ -115,8 +135,12 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="the still start and one moving start per stream")
     ap.add_argument("--repeats", type=int, default=3, help="runs of each side per stream (times: medians)")
     ap.add_argument("--streams", nargs="+", default=[s.name for s in STREAMS] + ["paper circle"])
+    ap.add_argument("--front-end-ids", action="store_true",
+                    help="renumber the tracks (both sides) as a real front end's: a new id after a gap of more "
+                         "than vision.max_track_gap keyframes; the circle then runs vio-cli's defaults")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference's script (DATASET OUT.tum)")
     args = ap.parse_args()
-    for needed, what in ((REFERENCE, "the reference pipeline"), (DATA, "the real recordings")):
+    for needed, what in ((args.reference, "the reference pipeline"), (DATA, "the real recordings")):
         if not needed.exists():
             print(f"skipped: {needed} ({what}) is absent")
             return 0
@@ -129,6 +153,9 @@ def main() -> int:
             folder = stream_folder(stream, CACHE)
             chosen = starts(folder)[:2] if args.quick else starts(folder)
             cases += [(stream.name, s.label, cut(folder, s, CACHE, stream), None) for s in chosen]
+    if args.front_end_ids:
+        gap = OptimizeConfig().vision.max_track_gap
+        cases = [(name, label, with_front_end_ids(folder, gap), None) for name, label, folder, _ in cases]
     print(f"{'stream':22s} {'start':11s} | {'reference: med/p95 ms':>21s} {'upd s':>6s} {'final%':>7s} {'online%':>8s}"
           f" | {'vio (gt): med/p95 ms':>20s} {'upd s':>6s} {'marg s':>6s} {'opt s':>6s} {'final%':>7s} {'online%':>8s}"
           f" | {'vio (auto): final%':>18s} {'online%':>8s} | {'upd/ref':>7s} {'opt-marg/ref run':>16s}")
@@ -137,7 +164,7 @@ def main() -> int:
     for name, label, folder, config in cases:
         refs, runs = [], []
         for _ in range(max(args.repeats, 1)):  # interleaved: a change of load hits both sides alike
-            refs.append(run_reference(folder))
+            refs.append(run_reference(folder, args.reference))
             # the outputs the reference gives (trajectories): no covariance_smoothed.csv (its final marginals)
             runs.append(run_online(folder, "out_gt", "groundtruth", ("output.smoothed_covariance=false",), config))
         ref, ours = median_reference(refs), median_vio(runs)

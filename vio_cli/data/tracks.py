@@ -32,6 +32,22 @@ class Tracks:
         """The rows `rows` (a boolean mask or indices)."""
         return Tracks(self.t_ns[rows], self.feature_id[rows], self.uv[rows], self.camera_id[rows])
 
+    def split_at_gaps(self, max_gap_keyframes: int) -> "Tracks":
+        """The same rows, a feature's observations renumbered as a new track wherever it was not seen for
+        more than `max_gap_keyframes` keyframes (of this table's keyframes), as a front end that lost a
+        feature re-detects it under a new id; the same test as the back end's vision.max_track_gap. New
+        ids are 0.. in order of (original id, time); rows stay in their order."""
+        if len(self) == 0:
+            return self
+        k = np.searchsorted(self.keyframe_times_ns, self.t_ns)
+        order = np.lexsort((k, self.feature_id))
+        fid, kk = self.feature_id[order], k[order]
+        starts = np.ones(len(order), dtype=bool)
+        starts[1:] = (fid[1:] != fid[:-1]) | (kk[1:] - kk[:-1] > max_gap_keyframes)
+        ids = np.empty(len(order), dtype=np.int64)
+        ids[order] = np.cumsum(starts) - 1
+        return Tracks(self.t_ns, ids, self.uv, self.camera_id)
+
     def track_lengths(self) -> np.ndarray:
         """Number of keyframe observations of each track (feature id)."""
         _, counts = np.unique(self.feature_id, return_counts=True)

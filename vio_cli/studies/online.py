@@ -122,6 +122,21 @@ def cut(folder: Path, start: Start, cache: Path, stream: Stream) -> Path:
     return target
 
 
+def with_front_end_ids(cut_folder: Path, max_gap_keyframes: int) -> Path:
+    """A copy of a cut whose tracks are renumbered as a real front end's (Tracks.split_at_gaps): a
+    simulator gives a landmark seen again after a gap its old id, a front end that lost it a new one.
+    Beside the cut, its mav0 linked."""
+    target = cut_folder.parent / f"{cut_folder.name}_gap{max_gap_keyframes}"
+    if not (target / "tracks.csv").is_file():
+        target.mkdir(parents=True, exist_ok=True)
+        if not (target / "mav0").exists():
+            os.symlink((cut_folder / "mav0").resolve(), target / "mav0")
+        trk = read_tracks(cut_folder / "tracks.csv").split_at_gaps(max_gap_keyframes)
+        (target / "tracks.tmp").write_text(format_tracks(trk))
+        os.replace(target / "tracks.tmp", target / "tracks.csv")
+    return target
+
+
 @dataclass
 class OnlineRun:
     """One run of `vio optimize` on a cut, scored against the ground truth."""
