@@ -7,12 +7,14 @@ default start, init auto, with the defaults).
 
 Streams: those of benchmarks/bench_online.py (vio_cli.studies.online: real EuRoC IMU and motion,
 synthetic tracks, still and moving starts, at most 60 s each) and the paper's scenario
-(`vio simulate`, 2.5 Hz keyframes, 50 observations, seed 0, the whole 120 m circle). The circle is the
-one stream whose landmarks come back (a lap later, under the same ids, as only a simulator's data
-association gives): the reference ties every lap to the others through its one factor per id, so
-there vio-cli runs with its preset for such data, configs/optimize_local_map.yaml (a landmark seen
-again within 50 keyframes rejoins its factor), both starts; the defaults' figures are printed beside
-(with them every return starts a new track: no loop is closed).
+(`vio simulate`, 2.5 Hz keyframes, 50 observations, seed 0, the whole 120 m circle). On every simulated
+stream a landmark seen again keeps its id (a simulator's data association; a real front end gives it a new
+one), and the reference ties the views through its one factor per id. The paper's circle is the scenario
+vio-cli's preset for such data was made for, configs/optimize_local_map.yaml (a landmark seen again
+within 50 keyframes rejoins its factor; a lap is 50 keyframes): there vio-cli runs with it, both starts,
+the defaults' figures printed beside (with them every return starts a new track and no lap is tied to
+the next). The streams of real motion run vio-cli's defaults, what a user of a real front end runs (the
+preset costs 3-10x the time there; docs/results.md).
 
 Printed per stream: the reference's update time (median, p95, sum), its whole run (reading, graph
 building, updates, its estimate after each, writing; the interpreter's start and imports apart) and its
