@@ -14,7 +14,7 @@ vio-cli's preset for such data was made for, configs/optimize_local_map.yaml (a 
 within 50 keyframes rejoins its factor; a lap is 50 keyframes): there vio-cli runs with it, both starts,
 the defaults' figures printed beside (with them every return starts a new track and no lap is tied to
 the next). The streams of real motion run vio-cli's defaults, what a user of a real front end runs (the
-preset costs 3-10x the time there; docs/results.md).
+preset, with QR as a real IMU needs, costs 8-21x the time there; docs/results.md).
 
 Printed per stream: the reference's update time (median, p95, sum), its whole run (reading, graph
 building, updates, its estimate after each, writing; the interpreter's start and imports apart) and its
