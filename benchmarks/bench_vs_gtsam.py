@@ -24,6 +24,8 @@ covariance.csv) and its whole optimize call (reading, initialisation, updates, h
 passes, writing). Ratios: vio-cli's updates / the reference's updates, and vio-cli's optimize without the
 marginals / the reference's whole run. Targets (every stream the reference finishes): the latter <= 1.0x,
 final and online ATE <= the reference's; where the reference fails, vio-cli within bench_online's bounds.
+Last, per stream, the share of the IMU time the reference leaves out (it integrates from the first IMU
+sample at or after each keyframe).
 
 Times are medians over --repeats runs of each side, the two interleaved (the accuracies are deterministic).
 
@@ -55,6 +57,7 @@ import numpy as np
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.io.dataset import open_dataset
+from vio_cli.io.tracks import read_tracks
 from vio_cli.io.tum import read_tum
 from vio_cli.studies.online import (
     DATA,
@@ -84,6 +87,17 @@ def paper_scenario() -> Path:
     if not (folder / "tracks.csv").is_file():
         write_dataset(simulate_dataset(SimulationConfig(), 0), folder)
     return folder
+
+
+def reference_dropped_share(folder: Path) -> float:
+    """The share of the IMU time the reference leaves out: it integrates each interval from the first IMU
+    sample at or after the keyframe (`t_imu >= ti`), so the stretch from a keyframe between samples to the
+    next sample is never integrated (0 where the keyframes are IMU sample times, as EuRoC's camera is)."""
+    t_kf = np.unique(read_tracks(folder / "tracks.csv").t_ns)
+    t_imu = open_dataset(folder).imu().t_ns
+    first = np.minimum(np.searchsorted(t_imu, t_kf[:-1], side="left"), len(t_imu) - 1)
+    dropped = np.clip(np.minimum(t_imu[first], t_kf[1:]) - t_kf[:-1], 0, None)
+    return float(dropped.sum() / (t_kf[-1] - t_kf[0]))
 
 
 def import_seconds() -> float:
@@ -162,8 +176,9 @@ def main() -> int:
           f" | {'vio (gt): med/p95 ms':>20s} {'upd s':>6s} {'marg s':>6s} {'opt s':>6s} {'final%':>7s} {'online%':>8s}"
           f" | {'vio (auto): final%':>18s} {'online%':>8s} | {'upd/ref':>7s} {'opt-marg/ref run':>16s}")
     misses = []
-    notes = []
+    notes, dropped = [], []
     for name, label, folder, config in cases:
+        dropped.append(f"{name} {label}: {100 * reference_dropped_share(folder):.2f} %")
         refs, runs = [], []
         for _ in range(max(args.repeats, 1)):  # interleaved: a change of load hits both sides alike
             refs.append(run_reference(folder, args.reference))
@@ -209,6 +224,7 @@ def main() -> int:
         print(row, flush=True)
     for note in notes:
         print(note)
+    print("IMU time the reference does not integrate (each keyframe to the next IMU sample): " + "; ".join(dropped))
     print("\ntargets (time <= 1.0x, final and online ATE <= the reference's; where it fails, bench_online's bounds): "
           + ("met" if not misses else f"MISSED at {len(misses)}: " + "; ".join(misses)))
     print(f"\ncommand: {COMMAND} {shlex.join(sys.argv[1:])}")
