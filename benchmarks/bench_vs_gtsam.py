@@ -156,6 +156,9 @@ def main() -> int:
                          "than vision.max_track_gap keyframes; the circle then runs vio-cli's defaults")
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference's script (DATASET OUT.tum)")
     args = ap.parse_args()
+    if args.reference != REFERENCE and not args.reference.is_file():
+        print(f"error: --reference {args.reference}: no such file", file=sys.stderr)
+        return 2
     for needed, what in ((args.reference, "the reference pipeline"), (DATA, "the real recordings")):
         if not needed.exists():
             print(f"skipped: {needed} ({what}) is absent")

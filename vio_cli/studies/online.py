@@ -23,15 +23,17 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import yaml
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.config import load_config
-from vio_cli.data import interpolate_groundtruth
+from vio_cli.data import Tracks, interpolate_groundtruth
 from vio_cli.evaluation.alignment import posyaw_alignment
 from vio_cli.imu.config import ImuConfig
+from vio_cli.io.atomic import atomic_write_text
 from vio_cli.io.dataset import open_dataset
 from vio_cli.io.errors import VioError
 from vio_cli.io.tracks import format_tracks, read_tracks
@@ -110,15 +112,21 @@ def starts(folder: Path) -> list[Start]:
 
 def cut(folder: Path, start: Start, cache: Path, stream: Stream) -> Path:
     """A dataset folder of the start's window: the stream's mav0 (linked) and its tracks in the window."""
-    target = cache / "starts" / stream.name.replace(" ", "_") / f"{start.keyframe_t_ns}"
+    def window(trk: Tracks) -> Tracks:
+        return trk.select(np.flatnonzero((trk.t_ns >= start.keyframe_t_ns) & (trk.t_ns <= start.end_t_ns)))
+
+    return _derived_folder(folder, cache / "starts" / stream.name.replace(" ", "_") / f"{start.keyframe_t_ns}",
+                           window)
+
+
+def _derived_folder(folder: Path, target: Path, derive: Callable[[Tracks], Tracks]) -> Path:
+    """`target`: `folder`'s mav0 (linked) and derive(its tracks), made once (tracks.csv written last,
+    atomically: a folder with one is whole)."""
     if not (target / "tracks.csv").is_file():
         target.mkdir(parents=True, exist_ok=True)
         if not (target / "mav0").exists():
             os.symlink((folder / "mav0").resolve(), target / "mav0")
-        trk = read_tracks(folder / "tracks.csv")
-        keep = (trk.t_ns >= start.keyframe_t_ns) & (trk.t_ns <= start.end_t_ns)
-        (target / "tracks.tmp").write_text(format_tracks(trk.select(np.flatnonzero(keep))))
-        os.replace(target / "tracks.tmp", target / "tracks.csv")
+        atomic_write_text(target / "tracks.csv", format_tracks(derive(read_tracks(folder / "tracks.csv"))))
     return target
 
 
@@ -126,15 +134,8 @@ def with_front_end_ids(cut_folder: Path, max_gap_keyframes: int) -> Path:
     """A copy of a cut whose tracks are renumbered as a real front end's (Tracks.split_at_gaps): a
     simulator gives a landmark seen again after a gap its old id, a front end that lost it a new one.
     Beside the cut, its mav0 linked."""
-    target = cut_folder.parent / f"{cut_folder.name}_gap{max_gap_keyframes}"
-    if not (target / "tracks.csv").is_file():
-        target.mkdir(parents=True, exist_ok=True)
-        if not (target / "mav0").exists():
-            os.symlink((cut_folder / "mav0").resolve(), target / "mav0")
-        trk = read_tracks(cut_folder / "tracks.csv").split_at_gaps(max_gap_keyframes)
-        (target / "tracks.tmp").write_text(format_tracks(trk))
-        os.replace(target / "tracks.tmp", target / "tracks.csv")
-    return target
+    return _derived_folder(cut_folder, cut_folder.parent / f"{cut_folder.name}_gap{max_gap_keyframes}",
+                           lambda trk: trk.split_at_gaps(max_gap_keyframes))
 
 
 @dataclass
