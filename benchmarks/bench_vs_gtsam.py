@@ -13,8 +13,10 @@ one), and the reference ties the views through its one factor per id. The paper'
 vio-cli's preset for such data was made for, configs/optimize_local_map.yaml (a landmark seen again
 within 50 keyframes rejoins its factor; a lap is 50 keyframes): there vio-cli runs with it, both starts,
 the defaults' figures printed beside (with them every return starts a new track and no lap is tied to
-the next). The streams of real motion run vio-cli's defaults, what a user of a real front end runs (the
-preset, with QR as a real IMU needs, costs 8-21x the time there; docs/results.md).
+the next online; its final estimate closes them at the end, vision.rejoin_at_end). The streams of real
+motion run vio-cli's defaults, what a user of a real front end runs (the preset, with QR as a real IMU
+needs, costs 8-21x the time there; docs/results.md): their online estimate splits a returning landmark's
+track at gaps (vision.max_track_gap), their final estimate rejoins it (vision.rejoin_at_end).
 
 Printed per stream: the reference's update time (median, p95, sum), its whole run (reading, graph
 building, updates, its estimate after each, writing; the interpreter's start and imports apart) and its
@@ -30,8 +32,8 @@ sample at or after each keyframe).
 Times are medians over --repeats runs of each side, the two interleaved (the accuracies are deterministic).
 
 --front-end-ids gives both sides the tracks a real front end would write: the simulated streams give a
-landmark seen again after a gap its old id (free loop closures, which the reference takes and vio-cli's
-vision.max_track_gap leaves), a front end that lost it a new one (vio_cli.studies.online.with_front_end_ids).
+landmark seen again after a gap its old id (free loop closures, which the reference takes all along and
+vio-cli in its final estimate), a front end that lost it a new one (vio_cli.studies.online.with_front_end_ids).
 --reference runs another script of the reference's interface (DATASET OUT.tum, its printed line), e.g. a
 corrected copy kept outside the project: the reference integrates each interval from the first IMU sample at
 or after the keyframe, dropping the time before it (3.15 ms of each interval on every simulated stream here,

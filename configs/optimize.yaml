@@ -15,6 +15,7 @@ vision:                                 # Structureless vision factors (Sec. VII
   linearization_mode: HESSIAN           # HESSIAN: Schur complement on the point (eq. 55); JACOBIAN_SVD: null-space projection (eq. 83)
   max_track_gap: 5                      # keyframes; an observation this long after its track's last starts a new factor (a re-detection); 0: never split
   max_track_span: 25                    # keyframes; a factor keeps the observations of the last this many only; 0: all
+  rejoin_at_end: true                   # the final estimate (solver isam2): a feature seen again under its id after a gap gets one factor of all its observations (a loop), where it triangulates
   min_parallax_px: 5.0                  # px; a track adds its factor once an observation is this far from its first; 0: no gate
   min_baseline_m: 0.02                  # m; ... and the estimated camera centres of its first and newest are this far apart; 0: no gate
   dynamic_outlier_rejection_threshold: 8.0  # px; a triangulated point with a larger reprojection error in any view is rejected as an outlier

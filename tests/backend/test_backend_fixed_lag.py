@@ -44,7 +44,9 @@ def position_trace(cov: np.ndarray) -> np.ndarray:
 def sim40():
     ds = simulate_dataset(load_config(SimulationConfig, None, ["trajectory.max_duration_s=40"]), 0)
     problem = problem_from_simulation(ds)
-    return problem, ds, optimize(problem, OptimizeConfig())  # full iSAM2, the reference
+    # full iSAM2 with the same information: without the loops its final estimate closes where the
+    # simulator's landmarks come back (vision.rejoin_at_end), which a fixed lag cannot reach
+    return problem, ds, optimize(problem, load_config(OptimizeConfig, None, ["vision.rejoin_at_end=false"]))
 
 
 @pytest.fixture(scope="module")
@@ -108,13 +110,15 @@ def test_feature_gap_shorter_than_the_lag_falls_back_on_the_imu(sim40):
 def test_lag_longer_than_the_run_is_full_isam2(sim40):
     """Nothing is ever marginalised: the same updates as full iSAM2 with the same relinearisation
     (thresholds, no window, no final relinearisation, none after a moved update) and the same vision
-    factors (fixed-lag keeps no track span), so the same estimate and final marginals."""
+    factors (fixed-lag keeps no track span, and closes no loop at the end), so the same estimate and final
+    marginals."""
     problem, ds, _ = sim40
     same = [f"isam2.relinearize_threshold.{k}=0.01" for k in ("position", "velocity", "bias_acc")]
     full = optimize(problem, load_config(OptimizeConfig, None, [*same, "isam2.relinearize_window_s=0",
                                                                 "isam2.final_relinearizations=0",
                                                                 "isam2.relinearize_when_moved=false",
-                                                                "vision.max_track_span=0"]))
+                                                                "vision.max_track_span=0",
+                                                                "vision.rejoin_at_end=false"]))
     res = optimize(problem, load_config(OptimizeConfig, None, ["solver=fixed-lag", "fixed_lag.lag_s=100"]))
     np.testing.assert_allclose(res.p, full.p, atol=1e-9)
     np.testing.assert_allclose(res.pose_cov, full.pose_cov, rtol=1e-9, atol=1e-15)

@@ -24,7 +24,7 @@ from vio_cli.config import load_config
 from vio_cli.data import Tracks
 from vio_cli.simulation.config import SimulationConfig
 from vio_cli.simulation.dataset import simulate_dataset
-from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation
+from vio_cli.studies.simulated_backend import accuracy, problem_from_simulation, realtime_accuracy
 
 LOCAL_MAP_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "optimize_local_map.yaml"
 
@@ -38,6 +38,10 @@ def simulated_problem(duration_s: float, seed: int = 0):
 
 def ate(res, ds) -> dict:
     return accuracy(res, ds)
+
+
+def ate_newest(res, ds) -> float:
+    return realtime_accuracy(res, ds)["trans_rmse_m"]
 
 
 def final_bias_errors(res, ds):
@@ -79,10 +83,13 @@ def test_isam2_within_ten_percent_of_batch(run30):
     """The refined final estimate (isam2.final_relinearizations, a batch solve of iSAM2's graph) is batch's
     by construction; the incremental one, relinearised as the paper figures do (1 cm in position, no
     window: vio paper fig7), within 10 % (1.37x with the defaults' 5 cm and 5 s window)."""
-    problem, ds, res = run30
+    problem, ds, _ = run30
     batch = optimize(problem, OptimizeConfig(solver="batch"))
+    # the same graph as batch's: without the loops iSAM2's final pass closes (vision.rejoin_at_end)
+    res = optimize(problem, load_config(OptimizeConfig, None, ["vision.rejoin_at_end=false"]))
     incremental = optimize(problem, load_config(OptimizeConfig, None, [
-        "isam2.final_relinearizations=0", "isam2.relinearize_window_s=0", "isam2.relinearize_threshold.position=0.01"]))
+        "isam2.final_relinearizations=0", "isam2.relinearize_window_s=0", "isam2.relinearize_threshold.position=0.01",
+        "vision.rejoin_at_end=false"]))
     e_isam, e_batch = ate(res, ds)["trans_rmse_m"], ate(batch, ds)["trans_rmse_m"]
     assert abs(e_isam / e_batch - 1) < 0.02
     assert ate(incremental, ds)["trans_rmse_m"] <= 1.10 * e_batch
@@ -203,11 +210,17 @@ def test_real_imu_v1_02_with_synthetic_tracks(euroc_v1_02_imu):
 
 def test_local_map_ties_laps_together(run30):
     """30 s = 1.6 laps of the circle: with configs/optimize_local_map.yaml a landmark seen again a lap
-    later rejoins its factor. Measured: ATE 0.013 m against 0.096 m for odometry (the defaults)."""
+    later rejoins its factor as it comes back, in the online estimate too. Measured: ATE 0.015 m against
+    0.094 m for odometry (the defaults without vision.rejoin_at_end; with it, the defaults' final estimate
+    closes the laps at the end: 0.018 m); real-time ATE 0.090 against the defaults' 0.144 m."""
     problem, ds, res = run30
+    odometry = optimize(problem, load_config(OptimizeConfig, None, ["vision.rejoin_at_end=false"]))
     local = optimize(problem, load_config(OptimizeConfig, LOCAL_MAP_CONFIG))
-    assert ate(local, ds)["trans_rmse_m"] < 0.3 * ate(res, ds)["trans_rmse_m"]
-    assert local.stats["smart_factors"] < res.stats["smart_factors"]  # fewer, longer factors
+    assert ate(local, ds)["trans_rmse_m"] < 0.3 * ate(odometry, ds)["trans_rmse_m"]
+    assert ate(res, ds)["trans_rmse_m"] < 0.3 * ate(odometry, ds)["trans_rmse_m"]
+    assert local.stats["smart_factors"] < odometry.stats["smart_factors"]  # fewer, longer factors
+    np.testing.assert_array_equal(res.p_newest, odometry.p_newest)  # the defaults' online estimate: odometry
+    assert ate_newest(local, ds) < 0.75 * ate_newest(res, ds)
 
 
 def test_track_span_bounds_every_factor():

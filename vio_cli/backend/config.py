@@ -66,6 +66,14 @@ class VisionConfig:
     # features are tracked (benchmarks/bench_online.py); not with the fixed-lag solver (its window does it)
     max_track_span: int = setting(25, "keyframes; a factor keeps the observations of the last this many only; "
                                       "0: all")
+    # the splits above bound the cost of each online update; the final estimate is solved once, over the
+    # whole graph, so it can afford the loops that a landmark seen again closes (a simulator's ids and
+    # a front end that re-identifies landmarks give them; vio track's KLT ids never return, so its tracks
+    # are not changed by this). On the simulated streams of benchmarks/bench_vs_gtsam.py the final ATE
+    # of the V1_02 runs drops about 4x (0.165 -> 0.04 %); docs/results.md
+    rejoin_at_end: bool = setting(True, "the final estimate (solver isam2): a feature seen again under its id "
+                                        "after a gap gets one factor of all its observations (a loop), where "
+                                        "it triangulates")
     # while the vehicle stands still (vibrating), near-zero baselines triangulate to valid but wildly
     # uncertain points whose Schur complements make the system numerically indefinite
     min_parallax_px: float = bounded(5.0, 0, 10_000, unit='px', doc="a track adds its factor once an observation "

@@ -5,7 +5,9 @@ starting from the IMU prediction (eq. 38) from the estimate of keyframe i-1; a p
 state; one preintegrated IMU factor (eq. 45) and one bias random-walk factor (eq. 46-48) per
 interval; one structureless vision factor per feature track (Sec. VII), added once the track has
 enough observations (and parallax and baseline) and grown as it gains more; and, at keyframes where
-the platform stands still, zero-velocity and no-motion factors (config no_motion).
+the platform stands still, zero-velocity and no-motion factors (config no_motion). For the final
+estimate, a feature seen again after a gap gets one factor of all its observations (rejoin_returning:
+vision.rejoin_at_end, the loops the online local map leaves open).
 """
 
 from __future__ import annotations
@@ -113,6 +115,9 @@ class GraphBuilder:
         self.num_vision_factors = 0  # vision factors created (a grown copy counts once)
         self.vision_factors: dict[int, object] = {}  # the vision factors in the graph now, by id()
         self.vision_observations: dict[int, list] = {}  # ... and the observations each holds (to remake it)
+        self.vision_feature: dict[int, int] = {}  # ... and the feature id whose track it is
+        self.rejoined: set[int] = set()  # features given one factor of all their observations (rejoin_returning)
+        self.num_refused = 0  # ... and those whose factor did not triangulate at its last test
         T_BC = np.asarray(problem.camera.T_BS, float)
         self._t_BC = T_BC[:3, 3]
         self.camera_centres: list[np.ndarray] = []  # per keyframe, at its initial estimate (baseline gate)
@@ -253,16 +258,74 @@ class GraphBuilder:
                 else:
                     self.num_vision_factors += 1
                 tr.factor = self.maker.make(tr.obs)
-                self.vision_factors[id(tr.factor)] = tr.factor
-                self.vision_observations[id(tr.factor)] = list(tr.obs)
+                self._remember(tr.factor, fid, list(tr.obs))
                 update.new_vision.append((tr, len(factors)))
                 factors.append(tr.factor)
         return update
+
+    def _remember(self, factor, feature_id: int, observations: list) -> None:
+        """A vision factor of feature `feature_id` over `observations` enters the graph."""
+        self.vision_factors[id(factor)] = factor
+        self.vision_observations[id(factor)] = observations
+        self.vision_feature[id(factor)] = feature_id
 
     def _forget(self, factor) -> None:
         """A vision factor leaves the graph."""
         del self.vision_factors[id(factor)]
         del self.vision_observations[id(factor)]
+        del self.vision_feature[id(factor)]
+
+    def returning_features(self) -> dict[int, list]:
+        """The features seen again under their id more than vision.max_track_gap keyframes after they were
+        last seen (each seeing started a new track: a re-identified landmark, a loop), with all their
+        observations [(keyframe, uv)] in keyframe order; none where max_track_gap is 0 (nothing is split)."""
+        gap, n = self.cfg.vision.max_track_gap, len(self.camera_centres)
+        if gap == 0 or n < 2:
+            return {}
+        ids = np.concatenate([self.observations[k][0] for k in range(n)])
+        kf = np.concatenate([np.full(len(self.observations[k][0]), k) for k in range(n)])
+        order = np.lexsort((kf, ids))  # by feature, then keyframe
+        f_sorted, k_sorted = ids[order], kf[order]
+        returns = (f_sorted[1:] == f_sorted[:-1]) & (np.diff(k_sorted) > gap)
+        returning = np.unique(f_sorted[1:][returns])
+        if len(returning) == 0:
+            return {}
+        out: dict[int, list] = {}
+        for k in range(n):
+            feature_ids, uv = self.observations[k]
+            for row in np.flatnonzero(np.isin(feature_ids, returning)):
+                out.setdefault(int(feature_ids[row]), []).append((k, uv[row]))
+        return out
+
+    def rejoin_returning(self, values: gtsam.Values) -> tuple[list, list]:
+        """For the final estimate (vision.rejoin_at_end): each returning feature (returning_features) gets one
+        vision factor of all its observations in place of its tracks' factors, where that factor triangulates
+        at `values` (the estimate so far; a point that is degenerate or an outlier beyond
+        dynamic_outlier_rejection_threshold in a view: drift larger than the threshold, or an id a front end
+        gave two landmarks, keeps its online factors). The online graph splits a track at a gap so that an
+        update re-eliminates a bounded stretch of keyframes (max_track_gap); one solve over the whole
+        graph can afford the loop. A feature already rejoined is left as it is. Returns (factors leaving the
+        graph, factors entering it)."""
+        returning = {fid: obs for fid, obs in self.returning_features().items() if fid not in self.rejoined}
+        online: dict[int, list] = {}
+        for key, factor in self.vision_factors.items():
+            fid = self.vision_feature[key]
+            if fid in returning:
+                online.setdefault(fid, []).append(factor)
+        removed, added = [], []
+        for fid, obs in returning.items():
+            joined = self.maker.make(obs)
+            if not joined.point(values).valid():
+                continue
+            removed += online.get(fid, [])
+            added.append((fid, obs, joined))
+        for factor in removed:
+            self._forget(factor)
+        for fid, obs, factor in added:
+            self._remember(factor, fid, obs)
+            self.rejoined.add(fid)
+        self.num_refused = len(returning) - len(added)
+        return removed, [factor for _, _, factor in added]
 
     def remake_vision_factors(self, linearization_mode: str) -> dict[int, object]:
         """Every vision factor in the graph made again in `linearization_mode`, as are those made from now
@@ -276,6 +339,7 @@ class GraphBuilder:
                 tr.factor = copies[id(tr.factor)]
         self.vision_factors = {id(copies[key]): copies[key] for key in self.vision_factors}
         self.vision_observations = {id(copies[key]): obs for key, obs in self.vision_observations.items()}
+        self.vision_feature = {id(copies[key]): fid for key, fid in self.vision_feature.items()}
         return copies
 
     def assign_slots(self, update: KeyframeFactors, slots) -> None:

@@ -144,6 +144,8 @@ def run_info(dataset: str | Path, cfg: OptimizeConfig, problem: BackendProblem, 
         "observations": int(len(problem.tracks)),
         "smart_factors": int(res.stats.get("smart_factors", 0)),
         "still_keyframes": int(res.stats.get("still_keyframes", 0)),  # given no-motion factors
+        # features seen again under their id after a gap, one factor each in the final estimate (rejoin_at_end)
+        "rejoined_tracks": int(res.stats.get("rejoined_tracks", 0)),
         # where CHOLESKY met an indeterminate system and iSAM2 went on with QR (null: it did not)
         "qr_from_keyframe": res.stats.get("fell_back_to_qr_at"),
         "health": res.health,

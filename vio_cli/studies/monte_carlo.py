@@ -15,6 +15,10 @@ import io
 import numpy as np
 
 SOLVERS = ("isam2", "batch")
+# the paper's system for the iSAM2-against-batch comparison: both solvers over the same graph, odometry
+# without the loops that vision.rejoin_at_end closes in iSAM2's final estimate where the simulated
+# landmarks come back a lap later (batch LM has no such pass)
+PAPER_SYSTEM = ("vision.rejoin_at_end=false",)
 
 
 def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[str, ...]) -> bytes:
@@ -57,8 +61,8 @@ def errors_run(seed: int, duration_s: float | None, optimize_overrides: tuple[st
             incremental["p"] = np.array([est.atPose3(X(k)).translation() for k in range(i + 1)])
 
     for solver in SOLVERS:
-        res = optimize(problem, load_config(OptimizeConfig, None, [*optimize_overrides, f"solver={solver}"]),
-                       on_update=at_the_last_update if solver == "isam2" else None)
+        cfg = load_config(OptimizeConfig, None, [*PAPER_SYSTEM, *optimize_overrides, f"solver={solver}"])
+        res = optimize(problem, cfg, on_update=at_the_last_update if solver == "isam2" else None)
         record(solver, res, res.R, res.p)
         if solver == "isam2":
             gt = interpolate_groundtruth(ds.groundtruth, res.t_ns)

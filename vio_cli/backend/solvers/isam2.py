@@ -41,6 +41,31 @@ REPAIR_ITERATIONS = 10
 # repair's 16 trials (each a linearisation and elimination of the whole graph; 1.5 of its 1.8 s), to move
 # the estimate by 1 micrometre
 REPAIR_RELATIVE_ERROR_TOL = 1e-4
+# the final pass after vision.rejoin_at_end closed loops: Gauss-Newton steps over the whole graph until a
+# step moves no keyframe by more than REJOINED_CONVERGED_M, at most REJOINED_MAX_STEPS. A loop moves the
+# estimate beyond one step's linear regime (the paper circle: 108, 86, 6, 1, 0.1 mm; the MH_03 and V1_02
+# streams of benchmarks/bench_vs_gtsam.py: 2-3 steps). Not Levenberg-Marquardt: the smart factors'
+# re-triangulation makes the cost noisy near the optimum (REPAIR_RELATIVE_ERROR_TOL) and on the circle LM
+# stalled at the online estimate's ATE (0.157 % against Gauss-Newton's 0.031 %)
+REJOINED_CONVERGED_M = 1e-3
+REJOINED_MAX_STEPS = 8
+# ... and the final marginals of such a graph: a loop makes the Bayes tree's top cliques span it, and
+# each pose's own marginal walks them (MH_03 semi-real from 17 s: 15 s for 300 poses against 0.23 s
+# without the loops). Up to DENSE_MARGINALS_MAX_KEYFRAMES keyframes the information matrix is dense
+# enough to invert as one (the velocities and biases eliminated first, then the poses' Schur complement:
+# 0.8-1.1 s on 301 keyframes with 258 or 771 loops, MH_03 semi-real and V1_02 simulated, equal to
+# GTSAM's to 1e-10); beyond (its memory grows as the square, 290 MB at 400 keyframes) the joint
+# marginals of JOINT_MARGINAL_POSES poses at a time (1.7-2.2 and 5.3-5.8 s there)
+DENSE_MARGINALS_MAX_KEYFRAMES = 400
+JOINT_MARGINAL_POSES = 100
+# rounds of rejoining: a returning feature that does not triangulate at the online estimate (the drift
+# before the loop beyond the outlier threshold) is tested again at the estimate the loops closed so far
+# gave (one Gauss-Newton step on), and so on while more than REJOIN_AGAIN_SHARE of the returning features
+# are left out. Measured with a converged solve per round: on the paper circle 48 of 689 at the online
+# estimate (final ATE 0.054 %), the other 641 at the first round's (0.032 %); V1_02 simulated 614 of 772,
+# then 156 more, 2 left
+REJOIN_ROUNDS = 3
+REJOIN_AGAIN_SHARE = 0.05
 
 
 def local_map_ordering(i: int, span: int) -> gtsam.KeyGroupMap:
@@ -74,6 +99,8 @@ class Isam2Solver(Solver):
         self.num_frozen = 0  # keyframes in self.frozen
         self.by_slot: dict[int, object] = {}  # the factors in iSAM2, by slot (to rebuild it)
         self.fell_back_to_qr_at: int | None = None  # keyframe where CHOLESKY met an indeterminate system
+        self.rejoined: bool | None = None  # the final estimate's loops closed (vision.rejoin_at_end): None: not yet
+        self.final_steps = 0  # Gauss-Newton steps of the final pass
 
     def add_keyframe(self, update: KeyframeFactors) -> KeyframeAdded:
         i = update.index
@@ -243,7 +270,16 @@ class Isam2Solver(Solver):
     def finish(self) -> FinalEstimate:
         n = self.newest + 1
         t0 = time.perf_counter()
-        isam = self._relinearized() if self.cfg.isam2.final_relinearizations > 0 else self.isam
+        self.final_steps = 0
+        if self.rejoined is None:
+            self.rejoined = self.cfg.vision.rejoin_at_end and self._rejoin(self.isam.calculateEstimate())
+            if self.rejoined:
+                isam = self._rejoined_final_pass()
+            else:
+                isam = self._relinearized() if self.cfg.isam2.final_relinearizations > 0 else self.isam
+        else:  # again, after the final repair (its loops closed before, if any)
+            isam = (self._relinearized(converge=self.rejoined)
+                    if self.cfg.isam2.final_relinearizations > 0 or self.rejoined else self.isam)
         est = isam.calculateEstimate()
         final_ms = (time.perf_counter() - t0) * 1e3
         written = self.cfg.output.smoothed_covariance
@@ -251,8 +287,13 @@ class Isam2Solver(Solver):
         def pose_marginals() -> np.ndarray:
             # the final marginals are for covariance_smoothed.csv alone, and each costs a walk of the Bayes tree
             # (a sixth of the whole optimize on 40 s of 5 Hz keyframes): only when it is written
-            return (np.array([isam.marginalCovariance(X(i)) for i in range(n)]) if written
-                    else np.full((n, 6, 6), np.nan))
+            if not written:
+                return np.full((n, 6, 6), np.nan)
+            if self.rejoined:
+                joint = _pose_marginals_jointly(self._graph()[0], est, n)
+                if joint is not None:
+                    return joint
+            return np.array([isam.marginalCovariance(X(i)) for i in range(n)])
 
         states = [KeyframeState.from_values(est, i) for i in range(n)]
         return FinalEstimate(states, pose_marginals, est, stats=dict(variables_reeliminated=np.array(self.reeliminated),
@@ -260,22 +301,158 @@ class Isam2Solver(Solver):
                                                           estimate_ms=np.array(self.estimate_ms),
                                                           relinearized_when_moved=self.relinearized_when_moved,
                                                           fell_back_to_qr_at=self.fell_back_to_qr_at,
+                                                          rejoined_tracks=len(self.graph.rejoined),
+                                                          final_steps=self.final_steps,
                                                           final_estimate_ms=final_ms))
 
-    def _relinearized(self) -> gtsam.ISAM2:
-        """isam2.final_relinearizations Gauss-Newton steps over iSAM2's whole graph from its estimate (or
-        the final repair's), every factor relinearised: a fresh iSAM2 (the configured factorization,
-        threshold 0) given the whole graph at once is one batch elimination. Its marginals are those of
-        the last step's linearisation point."""
+    def _rejoin(self, start: gtsam.Values) -> bool:
+        """vision.rejoin_at_end: the returning features' factors in place of their tracks' (GraphBuilder.
+        rejoin_returning, tested at `start`), in the graph of the final pass, which starts there; whether any
+        was."""
+        removed, added = self.graph.rejoin_returning(start)
+        if not added:
+            return False
+        gone = {id(f) for f in removed}
+        self.by_slot = {s: f for s, f in self.by_slot.items() if id(f) not in gone}
+        first = max(self.by_slot, default=-1) + 1  # (slots only order the rebuilt graph: _graph)
+        self.by_slot.update(zip(range(first, first + len(added)), added))
+        self.num_factors = len(self.by_slot)
+        self.final_start = start
+        return True
+
+    def _rejoined_final_pass(self) -> gtsam.ISAM2:
+        """The final pass after _rejoin closed loops: one Gauss-Newton step, the returning features left
+        out tested again at its result while more than REJOIN_AGAIN_SHARE of them are (the first step takes
+        most of a loop's correction: 108 of the paper circle's 200 mm), each round a fresh batch, then steps
+        until converged (REJOINED_CONVERGED_M)."""
+        batch = self._relinearized(converge=False)
+        for _ in range(REJOIN_ROUNDS - 1):
+            rejoined, refused = len(self.graph.rejoined), self.graph.num_refused
+            if refused <= REJOIN_AGAIN_SHARE * (rejoined + refused) or not self._rejoin(batch.calculateEstimate()):
+                break
+            batch = self._relinearized(converge=False)
+        self._converge(batch)
+        return batch
+
+    def _relinearized(self, converge: bool = False) -> gtsam.ISAM2:
+        """isam2.final_relinearizations Gauss-Newton steps (at least one) over iSAM2's whole graph from its
+        estimate (or the final repair's, or _rejoin's start), every factor relinearised: a fresh iSAM2 (the
+        configured factorization, threshold 0) given the whole graph at once is one batch elimination. Its
+        marginals are those of the last step's linearisation point. `converge`: steps until converged
+        (_converge)."""
         graph, _ = self._graph()
         params = isam2_params(self.cfg, RelinearizeThresholds(0.0, 0.0, 0.0, 0.0, 0.0))
         params.relinearizeSkip = 1
         params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))  # back-substitute everything
         batch = gtsam.ISAM2(params)
         batch.update(graph, self.isam.calculateEstimate() if self.final_start is None else self.final_start)
+        self.final_steps += 1
         for _ in range(self.cfg.isam2.final_relinearizations - 1):
             batch.update()
+            self.final_steps += 1
+        if converge:
+            self._converge(batch)
         return batch
+
+    def _converge(self, batch: gtsam.ISAM2) -> None:
+        """Gauss-Newton steps of `batch` until one moves no keyframe by more than REJOINED_CONVERGED_M, the
+        final pass at most REJOINED_MAX_STEPS."""
+        positions = gtsam.utilities.extractPose3(batch.calculateEstimate())[:, 9:]
+        while self.final_steps < REJOINED_MAX_STEPS:
+            batch.update()
+            self.final_steps += 1
+            moved = gtsam.utilities.extractPose3(batch.calculateEstimate())[:, 9:]
+            if np.abs(moved - positions).max() <= REJOINED_CONVERGED_M:
+                break
+            positions = moved
+
+
+def _pose_marginals_jointly(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, n: int) -> np.ndarray | None:
+    """The marginal covariances of poses X(0..n-1) at `values` (tangent [rotation, translation], as
+    ISAM2.marginalCovariance): dense up to DENSE_MARGINALS_MAX_KEYFRAMES, else JOINT_MARGINAL_POSES at a time
+    (a batch Cholesky elimination of `graph`); None where Cholesky meets an indeterminate system (iSAM2 went
+    on with QR: its own marginals, pose by pose, then)."""
+    if n <= DENSE_MARGINALS_MAX_KEYFRAMES:
+        return _pose_marginals_dense(graph, values, n)
+    try:
+        marginals = gtsam.Marginals(graph, values)
+        out = []
+        for first in range(0, n, JOINT_MARGINAL_POSES):
+            keys = [X(k) for k in range(first, min(n, first + JOINT_MARGINAL_POSES))]
+            joint = marginals.jointMarginalCovariance(gtsam.KeyVector(keys))
+            out += [joint.at(key, key) for key in keys]
+        return np.array(out)
+    except RuntimeError:
+        return None
+
+
+def _pose_marginals_dense(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, n: int) -> np.ndarray | None:
+    """_pose_marginals_jointly from the dense information matrix H = J^T J at `values`, ordered [V, B | X]:
+    the poses' marginal information is the Schur complement S = H_XX - H_XV H_VV^-1 H_VX (V: the velocities
+    and biases), their covariance S^-1, of which the 6x6 blocks on the diagonal. Only the IMU and bias
+    random-walk factors (and priors) touch V, each keyframe's and the next's, so H_VV is banded (VELOCITY_BIAS_BAND)
+    and H_VX sparse: S costs about what its own Cholesky does."""
+    from threadpoolctl import threadpool_limits
+
+    # one BLAS thread: a threaded BLAS sums in an order that depends on its thread count, and the file must
+    # come out the same bit for bit wherever it runs (a Dask worker has one: tests/pipeline/test_sweep.py)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _pose_marginals_dense_blas(graph, values, n)
+
+
+# the lower bandwidth of H_VV ordered [V(0), B(0), V(1), B(1), ...]: an IMU factor ties V(k), B(k) to V(k+1),
+# a bias walk B(k) to B(k+1): 9 + 8 entries below the diagonal
+VELOCITY_BIAS_BAND = 17
+
+
+def _velocities_and_biases_chained(graph: gtsam.NonlinearFactorGraph) -> bool:
+    """Whether every factor on a velocity or bias holds keyframes k and k+1 at most (the IMU, bias
+    random-walk, prior and no-motion factors): the structure _pose_marginals_dense_blas relies on."""
+    chained = {ord("v"), ord("b")}
+    for i in range(graph.size()):
+        symbols = [gtsam.Symbol(key) for key in graph.at(i).keys()]
+        if any(sym.chr() in chained for sym in symbols):
+            indices = [sym.index() for sym in symbols]
+            if max(indices) - min(indices) > 1:
+                return False
+    return True
+
+
+def _pose_marginals_dense_blas(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, n: int) -> np.ndarray | None:
+    """_pose_marginals_dense's computation, at whatever BLAS threads it is given."""
+    import scipy.linalg
+
+    order = gtsam.Ordering()
+    for k in range(n):
+        order.push_back(V(k))
+        order.push_back(B(k))
+    for k in range(n):
+        order.push_back(X(k))
+    if not _velocities_and_biases_chained(graph):
+        return None
+    H, _ = graph.linearize(values).hessian(order)
+    m, band = 9 * n, VELOCITY_BIAS_BAND  # V (3) and B (6) per keyframe
+    H_VV, H_VX = H[:m, :m], H[:m, m:]
+    lower = np.zeros((band + 1, m))
+    for d in range(band + 1):
+        lower[d, :m - d] = np.diagonal(H_VV, -d)
+    try:
+        chol = scipy.linalg.cholesky_banded(lower, lower=True)
+        Y = scipy.linalg.cho_solve_banded((chol, True), H_VX)
+        # S = H_XX - H_VX^T Y, H_VX's rows of keyframe k non-zero at the poses of k-1, k, k+1 only
+        S = H[m:, m:]  # (in place: H_VX, above it, is all that is read of H from here)
+        for k in range(n):
+            rows, cols = slice(9 * k, 9 * k + 9), slice(6 * max(k - 1, 0), 6 * min(k + 2, n))
+            S[cols] -= H_VX[rows, cols].T @ Y[rows]
+        L_S = scipy.linalg.cholesky(S, lower=True)
+    except np.linalg.LinAlgError:
+        return None
+    # S^-1 = L_S^-T L_S^-1: its 6x6 diagonal blocks from the columns of L_S^-1 alone
+    L_S_inv, info = scipy.linalg.lapack.dtrtri(L_S, lower=1)
+    if info != 0:
+        return None
+    blocks = L_S_inv.reshape(6 * n, n, 6)
+    return np.einsum("ika,ikb->kab", blocks, blocks)
 
 
 SOLVER = Isam2Solver
