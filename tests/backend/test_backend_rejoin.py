@@ -15,6 +15,7 @@ from dataclasses import replace
 import gtsam
 import numpy as np
 import pytest
+import yaml
 
 from vio_cli.backend.config import OptimizeConfig
 from vio_cli.backend.optimize import Estimator, optimize
@@ -122,3 +123,23 @@ def test_dense_marginals_are_the_joint_ones(circle40, monkeypatch):
     at_values.update(graph, values)
     k = n // 2
     np.testing.assert_allclose(dense[k], at_values.marginalCovariance(isam2.X(k)), rtol=1e-6, atol=1e-6 * scale)
+
+
+def test_vio_optimize_says_how_many_features_it_joined(tmp_path):
+    """`vio optimize` on 25 s of the circle (its first landmarks come back after 20 s): run.yaml counts the
+    joined features and the summary line says so; with the key off, neither."""
+    from click.testing import CliRunner
+    from support import write_optimize_inputs
+
+    from vio_cli.cli.main import cli
+
+    data, pre, tracks, _ = write_optimize_inputs(tmp_path, 25.0, 0)
+    counts = {}
+    for name, extra in (("with", []), ("without", ["--set", "vision.rejoin_at_end=false"])):
+        out = tmp_path / name
+        res = CliRunner().invoke(cli, ["optimize", str(data), "--preintegrated", str(pre), "--tracks", str(tracks),
+                                       "--init", "groundtruth", "-o", str(out), *extra])
+        assert res.exit_code == 0, res.output
+        counts[name] = yaml.safe_load((out / "run.yaml").read_text())["rejoined_tracks"]
+        assert ("features seen again joined in the final estimate" in " ".join(res.output.split())) == (name == "with")
+    assert counts["with"] > 0 and counts["without"] == 0

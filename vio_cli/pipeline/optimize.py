@@ -171,7 +171,9 @@ class OptimizeRun:
         start = f" from keyframe {init['start_keyframe']}" if init.get("start_keyframe") else ""
         chosen = f" ({init['requested']}: {init['reason']})" if init.get("requested") != init["source"] else ""
         return (f"init {init['source']}{start} in {self.initialisation_s:.1f} s{chosen}; "
-                f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors, "
+                f"{len(self.result.t_ns)} keyframes, {self.run_info['smart_factors']} vision factors"
+                + (f" ({self.run_info['rejoined_tracks']} features seen again joined in the final estimate)"
+                   if self.run_info.get("rejoined_tracks") else "") + ", "
                 f"median update {np.median(self.result.timing_update_ms):.2f} ms ({self.solver}, imu factor "
                 f"{self.imu_factor}) -> {self.out_dir}" + (f"; {self.streamed}" if self.streamed else ""))
 
