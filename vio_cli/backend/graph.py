@@ -36,6 +36,7 @@ from vio_cli.backend.factors import (
 )
 from vio_cli.backend.problem import BackendProblem, keyframe_times, observations_per_keyframe
 from vio_cli.data import Preintegrated
+from vio_cli.data.tracks import track_starts
 from vio_cli.geometry import so3
 from vio_cli.imu.factor_math import correct_for_bias, predict_state
 from vio_cli.io.errors import InputError
@@ -284,10 +285,9 @@ class GraphBuilder:
             return {}
         ids = np.concatenate([self.observations[k][0] for k in range(n)])
         kf = np.concatenate([np.full(len(self.observations[k][0]), k) for k in range(n)])
-        order = np.lexsort((kf, ids))  # by feature, then keyframe
-        f_sorted, k_sorted = ids[order], kf[order]
-        returns = (f_sorted[1:] == f_sorted[:-1]) & (np.diff(k_sorted) > gap)
-        returning = np.unique(f_sorted[1:][returns])
+        order, starts = track_starts(ids, kf, gap)
+        f_sorted = ids[order]
+        returning = np.unique(f_sorted[1:][starts[1:] & (f_sorted[1:] == f_sorted[:-1])])  # a later track's start
         if len(returning) == 0:
             return {}
         out: dict[int, list] = {}

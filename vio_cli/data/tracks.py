@@ -7,6 +7,17 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def track_starts(feature_id: np.ndarray, keyframe: np.ndarray, max_gap_keyframes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Observations (feature id and keyframe index per row) in (feature, keyframe) order, and whether each
+    starts a track: its feature's first, or one seen again more than `max_gap_keyframes` keyframes after
+    its last (0: never; the back end's vision.max_track_gap). Returns (the order, the starts in it)."""
+    order = np.lexsort((keyframe, feature_id))
+    fid, kk = feature_id[order], keyframe[order]
+    starts = np.ones(len(order), dtype=bool)
+    starts[1:] = (fid[1:] != fid[:-1]) | ((kk[1:] - kk[:-1] > max_gap_keyframes) & (max_gap_keyframes > 0))
+    return order, starts
+
+
 @dataclass(frozen=True)
 class Tracks:
     """One row per observation: undistorted pixel coordinates `uv` of feature `feature_id` in camera
@@ -39,11 +50,8 @@ class Tracks:
         ids are 0.. in order of (original id, time); rows stay in their order."""
         if len(self) == 0:
             return self
-        k = np.searchsorted(self.keyframe_times_ns, self.t_ns)
-        order = np.lexsort((k, self.feature_id))
-        fid, kk = self.feature_id[order], k[order]
-        starts = np.ones(len(order), dtype=bool)
-        starts[1:] = (fid[1:] != fid[:-1]) | (kk[1:] - kk[:-1] > max_gap_keyframes)
+        order, starts = track_starts(self.feature_id, np.searchsorted(self.keyframe_times_ns, self.t_ns),
+                                     max_gap_keyframes)
         ids = np.empty(len(order), dtype=np.int64)
         ids[order] = np.cumsum(starts) - 1
         return Tracks(self.t_ns, ids, self.uv, self.camera_id)
