@@ -272,7 +272,10 @@ class Isam2Solver(Solver):
         t0 = time.perf_counter()
         self.final_steps = 0
         if self.rejoined is None:
-            self.rejoined = self.cfg.vision.rejoin_at_end and self._rejoin(self.isam.calculateEstimate())
+            # (the whole estimate to test the joined factors at: only where a feature does come back, not on a
+            # front end's tracks, whose ids never do)
+            self.rejoined = (self.cfg.vision.rejoin_at_end and bool(self.graph.returning_features())
+                             and self._rejoin(self.isam.calculateEstimate()))
             if self.rejoined:
                 isam = self._rejoined_final_pass()
             else:
@@ -422,14 +425,14 @@ def _pose_marginals_dense_blas(graph: gtsam.NonlinearFactorGraph, values: gtsam.
     """_pose_marginals_dense's computation, at whatever BLAS threads it is given."""
     import scipy.linalg
 
+    if not _velocities_and_biases_chained(graph):
+        return None
     order = gtsam.Ordering()
     for k in range(n):
         order.push_back(V(k))
         order.push_back(B(k))
     for k in range(n):
         order.push_back(X(k))
-    if not _velocities_and_biases_chained(graph):
-        return None
     H, _ = graph.linearize(values).hessian(order)
     m, band = 9 * n, VELOCITY_BIAS_BAND  # V (3) and B (6) per keyframe
     H_VV, H_VX = H[:m, :m], H[:m, m:]
